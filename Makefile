@@ -6,8 +6,11 @@ STAMP := $(VENV)/.installed
 PARAMS ?= shared_params.json
 
 PORT ?=
+TARGET ?= unix
 
-.PHONY: run test bench bench-anchors console flash demo vboard clean
+.PHONY: run test test-board bench bench-board bench-anchors console flash demo vboard clean
+
+include tools/boards.mk
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -23,8 +26,8 @@ run: $(STAMP)
 console: $(STAMP)
 	$(BIN)/python -m host console --params $(PARAMS) $(if $(PORT),--port $(PORT))
 
-vboard: $(STAMP)
-	$(BIN)/python -m host vboard --params $(PARAMS)
+vboard: $(STAMP) $(if $(filter qemu,$(TARGET)),$(QEMU_ELF))
+	$(BIN)/python -m host vboard --params $(PARAMS) --target $(TARGET)
 
 flash: $(STAMP)
 	@test -n "$(PORT)" || { echo "usage: make flash PORT=/dev/ttyACM0" >&2; exit 2; }
@@ -33,11 +36,21 @@ flash: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m host demo --params $(PARAMS)
 
-test: $(STAMP)
+# the board builds first (their toolchain is installed as root, else named): a test that needs
+# them fails rather than skips, but a missing toolchain should say so once, up front
+test: $(STAMP) boards
 	$(BIN)/python -m pytest -q
+
+# the virtual-board tests (vboard, console, stream, tasks) against the qemu board, all of them
+test-board: $(STAMP) boards
+	ROBOTWORKS_TEST_BOARD=all $(BIN)/python -m pytest -q tests/test_board_vboard.py
 
 bench: $(STAMP)
 	$(BIN)/python -m host.bench $(if $(PORT),--port $(PORT))
+
+# bench/ on the qemu board under -icount: instructions per call, bytes, the CPU load
+bench-board: $(STAMP) $(QEMU_ELF)
+	$(BIN)/python -m host.bench --target qemu
 
 # optional: Robotics Toolbox in a venv of its own, so the pinned test venv stays as it is
 ANCHORS := .venv-anchors

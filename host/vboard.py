@@ -230,10 +230,7 @@ class VirtualBoard:
                 self.flash.mkdir(parents=True, exist_ok=True)
                 if self.blank and any(self.flash.iterdir()):
                     raise VBoardError(f"--blank: the flash folder {self.flash} is not empty")
-            if not self.blank and not any(self.flash.iterdir()):
-                if not self.params.is_file():
-                    raise VBoardError(f"parameter file {self.params} not found")
-                fill_flash(self.flash, self.firmware, self.params)
+            self._prepare_flash()
             master, slave = os.openpty()
             self.port = os.ttyname(slave)
             _raw_mode(slave, isig=False)
@@ -271,6 +268,13 @@ class VirtualBoard:
         if self.tmp is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             self.tmp = None
+
+    def _prepare_flash(self) -> None:
+        """An empty flash gets the firmware and the parameters (unless blank)."""
+        if not self.blank and not any(self.flash.iterdir()):
+            if not self.params.is_file():
+                raise VBoardError(f"parameter file {self.params} not found")
+            fill_flash(self.flash, self.firmware, self.params)
 
     def __enter__(self) -> "VirtualBoard":
         self.open()
@@ -357,7 +361,7 @@ class VirtualBoard:
         except subprocess.TimeoutExpired:
             rc = None
         self._kill_child()
-        soft = rc == 0 or b"machine.soft_reset()" in self._tail[-48:]
+        soft = self._soft_exit(rc)
         raw = soft and self._raw
         self.resets += 1
         log.info("MicroPython exited (status %s): %s reset%s", rc, "soft" if soft else "hard",
@@ -372,6 +376,10 @@ class VirtualBoard:
             log.warning("the firmware resets in a loop: next start in %.1f s", delay)
         self._restart_at = time.monotonic() + delay
         self._restart_main = not raw
+
+    def _soft_exit(self, rc: int | None) -> bool:
+        """The unix port ended for a soft reset (else: a hard one)."""
+        return rc == 0 or b"machine.soft_reset()" in self._tail[-48:]
 
     # ------------------------------------------------------------------ the relay
     def _to_user(self, data: bytes) -> None:
@@ -594,14 +602,21 @@ def _parent_death_sigterm() -> None:  # pragma: no cover - runs in the child
 class VBoardProcess:
     """`python -m host vboard ...` as a child process; .port once started. A context manager.
 
+    target: unix (default), qemu, pico; None takes $ROBOTWORKS_VBOARD_TARGET when set.
+
     The board is stopped (SIGTERM) when this object is closed or the process that made it dies.
     """
 
     def __init__(self, blank: bool = False, heap: str | int | None = None,
                  flash: str | Path | None = None, params: str | Path | None = None,
                  extra: Sequence[str] = (), timeout: float = 15.0,
-                 stderr: int | IO | None = None, verbose: bool = False) -> None:
+                 stderr: int | IO | None = None, verbose: bool = False,
+                 target: str | None = None) -> None:
         cmd = [sys.executable, "-m", "host"] + (["-v"] if verbose else []) + ["vboard"]
+        # which kind of board (vboard --target); $ROBOTWORKS_VBOARD_TARGET for a whole test run
+        target = target or os.environ.get("ROBOTWORKS_VBOARD_TARGET")
+        if target:
+            cmd += ["--target", target]
         if blank:
             cmd.append("--blank")
         if heap is not None:

@@ -8,16 +8,20 @@
 # The plant steps 1 ms at a time (the motor's time constant is 20 ms; encoder edges are
 # still placed one by one at their own instants), so it keeps real time on a busy PC.
 import json
-import os
 
 import plant as _plant
+
+try:
+    from os import getenv
+except ImportError:   # the qemu board (boards/qemu): its settings come from QEMU's -append line
+    from rwqemu import getenv
 
 PLANT = None
 
 
 def start(path="shared_params.json", board=None, h=1e-3):
     global PLANT
-    board = board or os.getenv("VBOARD_CHIP") or "esp32"
+    board = board or getenv("VBOARD_CHIP") or "esp32"
     try:
         import params     # the firmware's, from the flash folder
     except ImportError:
@@ -49,7 +53,7 @@ def start(path="shared_params.json", board=None, h=1e-3):
                 except (TypeError, ValueError):
                     pass
     PLANT.realtime(True)
-    trace = os.getenv("VBOARD_TRACE")
+    trace = getenv("VBOARD_TRACE")
     if trace:
         _trace(PLANT, p, trace)
     return PLANT
@@ -62,7 +66,11 @@ def _trace(plant, p, path, period=0.02):
     import kinematics
     arm = kinematics.Arm(p)
     names = [j["name"] for j in p["joints"]]
-    f = open(path, "a")
+    try:
+        from hostfile import HostFile as opener   # the qemu board: a file on the PC
+    except ImportError:
+        opener = open
+    f = opener(path, "a")
     state = {"next": 0.0, "flush": 1.0}
     deg = kinematics.DEG
     sync = plant.sync

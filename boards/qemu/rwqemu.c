@@ -1,0 +1,523 @@
+// rwqemu.c - what the RobotWorks qemu board adds to MicroPython's qemu port (mps2-an385, ARMv6-M).
+//
+// The port's own sources stay untouched: the linker's --wrap (mpconfigboard.mk) routes a few of
+// its calls here. This file gives the board what a Pico's MicroPython has and the bare port
+// lacks:
+//   - a UART receive interrupt with a 512-byte buffer, Ctrl-C (the interrupt character)
+//     raising KeyboardInterrupt in running code, as a Pico's USB CDC does;
+//   - sleeps and idle waits that let the host CPU rest (WFI) instead of spinning;
+//   - a monotonic ticks_us (SysTick at 25 MHz; under -icount shift=3 it counts instructions);
+//   - the GC heap size and the board's settings from QEMU's -append line ("heap=N KEY=VALUE");
+//   - a 1 MB flash block device (rwqemu.Flash) in RAM, loaded from and written through to a
+//     host file over semihosting ("flash=PATH"), so a reset or a new QEMU keeps it;
+//   - boot: frozen _boot.py (mounts littlefs), boot.py, then in the friendly REPL _plant.py
+//     and main.py, as a board runs main.py after each reset;
+//   - rwqemu.host_read/host_append: files on the PC (filling a flash, the plant's trace);
+//   - rwqemu.reset(), a hard reset (SYSRESETREQ: QEMU reloads the image, the flash stays);
+//   - mp_hal_time_ns (littlefs stamps files) from the host's clock.
+#include <string.h>
+
+#include "py/runtime.h"
+#include "py/mphal.h"
+#include "py/gc.h"
+#include "py/builtin.h"
+#include "py/stream.h"
+#include "extmod/vfs.h"
+#include "shared/runtime/pyexec.h"
+#include "shared/runtime/interrupt_char.h"
+
+// ---------------------------------------------------------------------------- semihosting
+#define SYS_OPEN 0x01
+#define SYS_CLOSE 0x02
+#define SYS_WRITE 0x05
+#define SYS_READ 0x06
+#define SYS_SEEK 0x0a
+#define SYS_FLEN 0x0c
+#define SYS_TIME 0x11
+#define SYS_GET_CMDLINE 0x15
+#define MODE_RB_PLUS 3      // "r+b"
+#define MODE_WB_PLUS 7      // "w+b"
+#define MODE_AB 9           // "ab"
+
+static uint32_t semi(uint32_t op, const void *args) {
+    register uint32_t r0 __asm__ ("r0") = op;
+    register const void *r1 __asm__ ("r1") = args;
+    __asm__ __volatile__ ("bkpt 0xAB" : "+r" (r0) : "r" (r1) : "memory");
+    return r0;
+}
+
+static int host_open(const char *path, uint32_t mode) {
+    uint32_t a[3] = {(uint32_t)path, mode, strlen(path)};
+    return (int)semi(SYS_OPEN, a);
+}
+
+static void host_close(int fd) {
+    uint32_t a[1] = {(uint32_t)fd};
+    semi(SYS_CLOSE, a);
+}
+
+// bytes transferred (semihosting returns the count NOT transferred)
+static uint32_t host_rw(uint32_t op, int fd, const void *buf, uint32_t len) {
+    uint32_t a[3] = {(uint32_t)fd, (uint32_t)buf, len};
+    return len - semi(op, a);
+}
+
+static int host_seek(int fd, uint32_t pos) {
+    uint32_t a[2] = {(uint32_t)fd, pos};
+    return (int)semi(SYS_SEEK, a);
+}
+
+static int host_flen(int fd) {
+    uint32_t a[1] = {(uint32_t)fd};
+    return (int)semi(SYS_FLEN, a);
+}
+
+// ---------------------------------------------------------------------------- settings
+// QEMU hands the kernel's path and -append's words to SYS_GET_CMDLINE. Words are KEY=VALUE;
+// the supervisor writes '%' and ' ' in values as %25 and %20.
+static char cmdline[1024];
+static bool cmdline_read;
+
+static void read_cmdline(void) {
+    if (cmdline_read) {
+        return;
+    }
+    cmdline_read = true;
+    uint32_t a[2] = {(uint32_t)cmdline, sizeof(cmdline) - 1};
+    if (semi(SYS_GET_CMDLINE, a) != 0) {
+        cmdline[0] = 0;
+    }
+    cmdline[sizeof(cmdline) - 1] = 0;
+}
+
+static int hexval(char c) {
+    return c >= '0' && c <= '9' ? c - '0' : c >= 'a' && c <= 'f' ? c - 'a' + 10
+           : c >= 'A' && c <= 'F' ? c - 'A' + 10 : -1;
+}
+
+// the value of KEY into out (decoded, NUL-terminated); false when KEY is not given
+static bool setting(const char *key, char *out, size_t outlen) {
+    read_cmdline();
+    size_t klen = strlen(key);
+    const char *p = cmdline;
+    while (*p) {
+        while (*p == ' ') {
+            p++;
+        }
+        const char *w = p;
+        while (*p && *p != ' ') {
+            p++;
+        }
+        if ((size_t)(p - w) > klen && strncmp(w, key, klen) == 0 && w[klen] == '=') {
+            size_t n = 0;
+            for (const char *v = w + klen + 1; v < p && n + 1 < outlen; v++) {
+                if (*v == '%' && v + 2 < p && hexval(v[1]) >= 0 && hexval(v[2]) >= 0) {
+                    out[n++] = (char)(hexval(v[1]) * 16 + hexval(v[2]));
+                    v += 2;
+                } else {
+                    out[n++] = *v;
+                }
+            }
+            out[n] = 0;
+            return true;
+        }
+    }
+    return false;
+}
+
+// ---------------------------------------------------------------------------- heap
+// main.c hands gc_init the whole static heap (MICROPY_HEAP_SIZE, the most any run may ask
+// for); "heap=N" keeps the first N bytes of it, RW_HEAP_DEFAULT when not given.
+void __real_gc_init(void *start, void *end);
+void __wrap_gc_init(void *start, void *end) {
+    char v[16];
+    uint32_t n = RW_HEAP_DEFAULT;
+    if (setting("heap", v, sizeof(v))) {
+        n = 0;
+        for (const char *c = v; *c >= '0' && *c <= '9'; c++) {
+            n = n * 10 + (uint32_t)(*c - '0');
+        }
+    }
+    n &= ~7u;
+    if (n >= 16384 && (char *)start + n < (char *)end) {
+        end = (char *)start + n;
+    }
+    __real_gc_init(start, end);
+}
+
+// ---------------------------------------------------------------------------- UART
+// CMSDK APB UART0 of the MPS2 (QEMU: cmsdk-apb-uart, receive interrupt = IRQ 0). QEMU holds
+// a byte back until the one before was read, so a full buffer here pushes back to the host.
+typedef struct {
+    volatile uint32_t DATA, STATE, CTRL, INTSTATUS, BAUDDIV;
+} uart_t;
+#define UART0 ((uart_t *)0x40004000)
+#define STATE_RXFULL (2)
+#define CTRL_RX_INTEN (8)
+#define INT_RX (2)
+#define UART0_RX_IRQ (0)
+#define NVIC_ISER (*(volatile uint32_t *)0xE000E100)
+#define SCB_VTOR (*(volatile uint32_t *)0xE000ED08)
+#define SCB_AIRCR (*(volatile uint32_t *)0xE000ED0C)
+
+#define RX_SIZE (512)
+static volatile uint8_t rx_buf[RX_SIZE];
+static volatile uint32_t rx_head, rx_tail;   // head: next write (IRQ), tail: next read
+
+// take bytes from the UART while there is room; the interrupt character goes to the VM
+static void rx_drain(void) {
+    while ((UART0->STATE & STATE_RXFULL) && rx_head - rx_tail < RX_SIZE) {
+        int c = UART0->DATA & 0xff;
+        if (c == mp_interrupt_char) {
+            mp_sched_keyboard_interrupt();
+        } else {
+            rx_buf[rx_head % RX_SIZE] = (uint8_t)c;
+            rx_head++;
+        }
+    }
+}
+
+static void uart0_rx_irq(void) {
+    UART0->INTSTATUS = INT_RX;
+    rx_drain();
+}
+
+// the port's 16 exception vectors plus the MPS2's 32 interrupts, in RAM (VTOR points here)
+static uint32_t vectors[48] __attribute__((aligned(256)));
+
+void __real_uart_init(void);
+void __wrap_uart_init(void) {
+    __real_uart_init();
+    extern const uint32_t isr_vector[];
+    for (int i = 0; i < 16; i++) {
+        vectors[i] = isr_vector[i];
+    }
+    for (int i = 16; i < 48; i++) {
+        vectors[i] = vectors[3];            // the port's HardFault handler
+    }
+    vectors[16 + UART0_RX_IRQ] = (uint32_t)uart0_rx_irq;
+    SCB_VTOR = (uint32_t)vectors;
+    UART0->CTRL |= CTRL_RX_INTEN;
+    NVIC_ISER = 1u << UART0_RX_IRQ;
+}
+
+int __wrap_uart_rx_any(void) {
+    return rx_head != rx_tail;
+}
+
+int __wrap_uart_rx_chr(void) {
+    if (rx_head == rx_tail) {
+        // nothing yet: a pending Ctrl-C is raised here (a read waiting for input can be
+        // interrupted), else sleep until the next interrupt (a byte, or SysTick within 1 ms)
+        mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);
+        __asm__ volatile ("wfi");
+        return -1;
+    }
+    int c = rx_buf[rx_tail % RX_SIZE];
+    rx_tail++;
+    __asm__ volatile ("cpsid i");
+    rx_drain();                             // what waited in the UART while the buffer was full
+    __asm__ volatile ("cpsie i");
+    return c;
+}
+
+// ---------------------------------------------------------------------------- time
+uintptr_t ticks_ms(void);
+
+// SysTick (25 MHz, reloaded every 1 ms) and the port's millisecond count (ticks.c, from its
+// interrupt). QEMU may deliver that interrupt a little after the counter wrapped, so the
+// millisecond count can be stale while the counter has started the next millisecond: seen
+// as the down-counter going up within one millisecond count. Counted here, time never
+// steps back.
+#define SYSTICK_RVR (*(volatile uint32_t *)0xE000E014)
+#define SYSTICK_CVR (*(volatile uint32_t *)0xE000E018)
+static uint32_t seen_ms, seen_cvr, late;
+
+uintptr_t __wrap_ticks_us(void) {
+    uint32_t ms, cvr;
+    do {
+        ms = ticks_ms();
+        cvr = SYSTICK_CVR;
+    } while (ms != ticks_ms());
+    if (ms != seen_ms) {
+        late = 0;                           // the interrupt has counted every wrap
+    } else if (cvr > seen_cvr) {
+        late = 1;                           // wrapped, not counted yet
+    }
+    seen_ms = ms;
+    seen_cvr = cvr;
+    uint32_t rvr = SYSTICK_RVR;
+    return (ms + late) * 1000 + (rvr - cvr) * 1000 / (rvr + 1);
+}
+
+// waits of 1 ms or more sleep (WFI until SysTick or a byte); the last stretch spins
+void __wrap_mp_hal_delay_us(mp_uint_t us) {
+    mp_uint_t t0 = mp_hal_ticks_us();
+    for (;;) {
+        mp_uint_t dt = mp_hal_ticks_us() - t0;
+        if (dt >= us) {
+            return;
+        }
+        if (us - dt > 1100) {
+            __asm__ volatile ("wfi");
+        }
+    }
+}
+
+void __wrap_mp_hal_delay_ms(mp_uint_t ms) {
+    mp_uint_t t0 = mp_hal_ticks_ms();
+    do {
+        mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);   // Ctrl-C ends a sleep
+        if (mp_hal_ticks_ms() - t0 < ms) {
+            __asm__ volatile ("wfi");
+        }
+    } while (mp_hal_ticks_ms() - t0 < ms);
+}
+
+static uint64_t boot_epoch_s;
+
+uint64_t mp_hal_time_ns(void) {
+    if (!boot_epoch_s) {
+        boot_epoch_s = semi(SYS_TIME, NULL) - mp_hal_ticks_ms() / 1000;
+    }
+    return (boot_epoch_s * 1000 + mp_hal_ticks_ms()) * 1000000ull;
+}
+
+// ---------------------------------------------------------------------------- flash
+#define FLASH_BLOCK (4096)
+#define FLASH_BLOCKS (256)
+#define FLASH_SIZE (FLASH_BLOCK * FLASH_BLOCKS)
+static uint8_t flash_mem[FLASH_SIZE];
+static bool flash_ready;
+static int flash_fd = -1;                   // the host file, -1: RAM only
+
+// RAM, filled from "flash=PATH" when given (a short or new file is completed with erased
+// blocks); stays as it is across soft resets, reloaded after a hard one
+static void flash_init(void) {
+    if (flash_ready) {
+        return;
+    }
+    flash_ready = true;
+    memset(flash_mem, 0xff, FLASH_SIZE);
+    char path[256];
+    if (!setting("flash", path, sizeof(path))) {
+        return;
+    }
+    int fd = host_open(path, MODE_RB_PLUS);
+    if (fd < 0) {
+        fd = host_open(path, MODE_WB_PLUS);
+    }
+    if (fd < 0) {
+        mp_printf(&mp_plat_print, "rwqemu: cannot open the flash file %s; RAM only\n", path);
+        return;
+    }
+    int len = host_flen(fd);
+    if (len < 0) {
+        len = 0;
+    }
+    if (len > FLASH_SIZE) {
+        len = FLASH_SIZE;
+    }
+    host_seek(fd, 0);
+    if ((int)host_rw(SYS_READ, fd, flash_mem, len) != len) {
+        mp_printf(&mp_plat_print, "rwqemu: short read of %s\n", path);
+    }
+    if (len < FLASH_SIZE) {
+        host_seek(fd, len);
+        host_rw(SYS_WRITE, fd, flash_mem + len, FLASH_SIZE - len);
+    }
+    flash_fd = fd;
+}
+
+static void flash_write_through(uint32_t addr, uint32_t len) {
+    if (flash_fd >= 0) {
+        host_seek(flash_fd, addr);
+        if (host_rw(SYS_WRITE, flash_fd, flash_mem + addr, len) != len) {
+            mp_raise_OSError(MP_EIO);
+        }
+    }
+}
+
+typedef struct {
+    mp_obj_base_t base;
+} flash_obj_t;
+
+static const mp_obj_type_t flash_type;
+static const flash_obj_t flash_obj = {{&flash_type}};
+
+static mp_obj_t flash_make_new(const mp_obj_type_t *type, size_t n_args, size_t n_kw, const mp_obj_t *args) {
+    mp_arg_check_num(n_args, n_kw, 0, 0, false);
+    flash_init();
+    return MP_OBJ_FROM_PTR(&flash_obj);
+}
+
+// the byte range of (block, offset, length), OSError when outside the flash
+static uint32_t flash_addr(mp_obj_t block, size_t n_args, const mp_obj_t *args, size_t len) {
+    mp_int_t b = mp_obj_get_int(block);
+    mp_int_t off = n_args > 3 ? mp_obj_get_int(args[3]) : 0;
+    if (b < 0 || off < 0 || (uint64_t)b * FLASH_BLOCK + off + len > FLASH_SIZE) {
+        mp_raise_OSError(MP_EINVAL);
+    }
+    return b * FLASH_BLOCK + off;
+}
+
+static mp_obj_t flash_readblocks(size_t n_args, const mp_obj_t *args) {
+    mp_buffer_info_t buf;
+    mp_get_buffer_raise(args[2], &buf, MP_BUFFER_WRITE);
+    uint32_t a = flash_addr(args[1], n_args, args, buf.len);
+    memcpy(buf.buf, flash_mem + a, buf.len);
+    return mp_const_none;
+}
+static MP_DEFINE_CONST_FUN_OBJ_VAR_BETWEEN(flash_readblocks_obj, 3, 4, flash_readblocks);
+
+// writeblocks(block, buf): erase and write whole blocks; with an offset: program only
+static mp_obj_t flash_writeblocks(size_t n_args, const mp_obj_t *args) {
+    mp_buffer_info_t buf;
+    mp_get_buffer_raise(args[2], &buf, MP_BUFFER_READ);
+    uint32_t a = flash_addr(args[1], n_args, args, buf.len);
+    memcpy(flash_mem + a, buf.buf, buf.len);
+    flash_write_through(a, buf.len);
+    return mp_const_none;
+}
+static MP_DEFINE_CONST_FUN_OBJ_VAR_BETWEEN(flash_writeblocks_obj, 3, 4, flash_writeblocks);
+
+static mp_obj_t flash_ioctl(mp_obj_t self, mp_obj_t op_in, mp_obj_t arg) {
+    switch (mp_obj_get_int(op_in)) {
+        case MP_BLOCKDEV_IOCTL_BLOCK_COUNT:
+            return MP_OBJ_NEW_SMALL_INT(FLASH_BLOCKS);
+        case MP_BLOCKDEV_IOCTL_BLOCK_SIZE:
+            return MP_OBJ_NEW_SMALL_INT(FLASH_BLOCK);
+        case MP_BLOCKDEV_IOCTL_BLOCK_ERASE: {
+            mp_int_t b = mp_obj_get_int(arg);
+            if (b < 0 || b >= FLASH_BLOCKS) {
+                return MP_OBJ_NEW_SMALL_INT(-MP_EINVAL);
+            }
+            memset(flash_mem + b * FLASH_BLOCK, 0xff, FLASH_BLOCK);
+            flash_write_through(b * FLASH_BLOCK, FLASH_BLOCK);
+            return MP_OBJ_NEW_SMALL_INT(0);
+        }
+        default:                            // init, deinit, sync: nothing to do
+            return MP_OBJ_NEW_SMALL_INT(0);
+    }
+}
+static MP_DEFINE_CONST_FUN_OBJ_3(flash_ioctl_obj, flash_ioctl);
+
+static const mp_rom_map_elem_t flash_locals_table[] = {
+    { MP_ROM_QSTR(MP_QSTR_readblocks), MP_ROM_PTR(&flash_readblocks_obj) },
+    { MP_ROM_QSTR(MP_QSTR_writeblocks), MP_ROM_PTR(&flash_writeblocks_obj) },
+    { MP_ROM_QSTR(MP_QSTR_ioctl), MP_ROM_PTR(&flash_ioctl_obj) },
+};
+static MP_DEFINE_CONST_DICT(flash_locals, flash_locals_table);
+
+static MP_DEFINE_CONST_OBJ_TYPE(flash_type, MP_QSTR_Flash, MP_TYPE_FLAG_NONE,
+    make_new, flash_make_new, locals_dict, &flash_locals);
+
+// ---------------------------------------------------------------------------- module
+static mp_obj_t rw_reset(void) {
+    SCB_AIRCR = (0x5fau << 16) | (1u << 2);  // SYSRESETREQ
+    for (;;) {
+        __asm__ volatile ("wfi");
+    }
+    return mp_const_none;
+}
+static MP_DEFINE_CONST_FUN_OBJ_0(rw_reset_obj, rw_reset);
+
+// getenv(key, default=None): a setting of the -append line
+static mp_obj_t rw_getenv(size_t n_args, const mp_obj_t *args) {
+    char v[256];
+    if (setting(mp_obj_str_get_str(args[0]), v, sizeof(v))) {
+        return mp_obj_new_str(v, strlen(v));
+    }
+    return n_args > 1 ? args[1] : mp_const_none;
+}
+static MP_DEFINE_CONST_FUN_OBJ_VAR_BETWEEN(rw_getenv_obj, 1, 2, rw_getenv);
+
+// host_append(path, data): append bytes or str to a file on the host (the plant's trace)
+static mp_obj_t rw_host_append(mp_obj_t path, mp_obj_t data) {
+    mp_buffer_info_t buf;
+    mp_get_buffer_raise(data, &buf, MP_BUFFER_READ);
+    int fd = host_open(mp_obj_str_get_str(path), MODE_AB);
+    if (fd < 0) {
+        mp_raise_OSError(MP_ENOENT);
+    }
+    uint32_t n = host_rw(SYS_WRITE, fd, buf.buf, buf.len);
+    host_close(fd);
+    if (n != buf.len) {
+        mp_raise_OSError(MP_EIO);
+    }
+    return mp_const_none;
+}
+static MP_DEFINE_CONST_FUN_OBJ_2(rw_host_append_obj, rw_host_append);
+
+// host_read(path): the bytes of a file on the host (how the PC side fills a flash quickly)
+static mp_obj_t rw_host_read(mp_obj_t path) {
+    int fd = host_open(mp_obj_str_get_str(path), 1);    // "rb"
+    if (fd < 0) {
+        mp_raise_OSError(MP_ENOENT);
+    }
+    int len = host_flen(fd);
+    if (len < 0) {
+        host_close(fd);
+        mp_raise_OSError(MP_EIO);
+    }
+    vstr_t v;
+    vstr_init_len(&v, len);
+    uint32_t n = host_rw(SYS_READ, fd, v.buf, len);
+    host_close(fd);
+    if (n != (uint32_t)len) {
+        vstr_clear(&v);
+        mp_raise_OSError(MP_EIO);
+    }
+    return mp_obj_new_bytes_from_vstr(&v);
+}
+static MP_DEFINE_CONST_FUN_OBJ_1(rw_host_read_obj, rw_host_read);
+
+static const mp_rom_map_elem_t rwqemu_globals_table[] = {
+    { MP_ROM_QSTR(MP_QSTR_host_read), MP_ROM_PTR(&rw_host_read_obj) },
+    { MP_ROM_QSTR(MP_QSTR___name__), MP_ROM_QSTR(MP_QSTR_rwqemu) },
+    { MP_ROM_QSTR(MP_QSTR_Flash), MP_ROM_PTR(&flash_type) },
+    { MP_ROM_QSTR(MP_QSTR_reset), MP_ROM_PTR(&rw_reset_obj) },
+    { MP_ROM_QSTR(MP_QSTR_getenv), MP_ROM_PTR(&rw_getenv_obj) },
+    { MP_ROM_QSTR(MP_QSTR_host_append), MP_ROM_PTR(&rw_host_append_obj) },
+};
+static MP_DEFINE_CONST_DICT(rwqemu_globals, rwqemu_globals_table);
+
+const mp_obj_module_t rwqemu_module = {
+    .base = { &mp_type_module },
+    .globals = (mp_obj_dict_t *)&rwqemu_globals,
+};
+MP_REGISTER_MODULE(MP_QSTR_rwqemu, rwqemu_module);
+
+// ---------------------------------------------------------------------------- boot
+// after every mp_init (power-up and soft reset): the filesystem, boot.py; main.py waits for
+// the friendly REPL (not after a soft reset in the raw REPL, as on a board)
+static bool run_main;
+
+void __real_mp_init(void);
+void __wrap_mp_init(void) {
+    __real_mp_init();
+    pyexec_frozen_module("_boot.py", false);
+    pyexec_file_if_exists("boot.py");
+    run_main = pyexec_mode_kind == PYEXEC_MODE_FRIENDLY_REPL;
+}
+
+int __real_pyexec_friendly_repl(void);
+int __wrap_pyexec_friendly_repl(void) {
+    if (run_main) {
+        run_main = false;
+        if (mp_import_stat("main.py") == MP_IMPORT_STAT_FILE) {
+            // the simulated arm first (a no-op without the firmware's parameters)
+            int ret = pyexec_frozen_module("_plant.py", true);
+            if (ret & PYEXEC_FORCED_EXIT) {
+                return ret;
+            }
+            if (ret == PYEXEC_NORMAL_EXIT) {
+                ret = pyexec_file("main.py");
+                if (ret & PYEXEC_FORCED_EXIT) {
+                    return ret;                 // SystemExit: a soft reset
+                }
+            }
+        }
+    }
+    return __real_pyexec_friendly_repl();
+}
