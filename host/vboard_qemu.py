@@ -26,7 +26,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 from host.vboard import (FIRMWARE, PARAMS, SIM, VBoardError, VirtualBoard, _libc, _raw_mode,
                          PR_SET_PDEATHSIG, firmware_files)
@@ -39,11 +39,11 @@ MPY_CROSS = BUILD / "micropython-1.28.0" / "mpy-cross" / "build" / "mpy-cross"
 BOARD_DIR = ROOT / "boards" / "qemu"
 QEMU = "qemu-system-arm"
 
-# The heap: an RP2040's 192 KB for the firmware, plus what the simulated arm (frozen sim/:
-# mock machine, plant, encoder) holds live in the same heap, measured with the firmware
-# booted on ESP32 pins (tests/test_qemu_memory.py); a real board has no such share.
+# The heap: an RP2040's 192 KB for the firmware, plus what the simulated arm (frozen sim/: mock
+# machine module, plant, sim/vboard_boot.py) holds live in the same heap: 6.8 KB measured on
+# ESP32 pins, 7.3 KB on a Pico's (tests/test_qemu_memory.py); a real board has no such share.
 FIRMWARE_HEAP = 192 * 1024
-SIM_SHARE = 32 * 1024
+SIM_SHARE = 8 * 1024
 DEFAULT_HEAP = FIRMWARE_HEAP + SIM_SHARE
 MAX_HEAP = 2 * 1024 * 1024                           # MICROPY_HEAP_SIZE of the build
 FLASH_IMAGE = "flash.img"                            # in the flash folder
@@ -65,7 +65,7 @@ def check_build(elf: Path = ELF) -> Path:
         raise QemuError(f"{QEMU} is not installed: run tools/toolchain.sh qemu (or make qemu)")
     if not elf.is_file():
         raise QemuError(f"the qemu build {elf.relative_to(ROOT)} is missing: run `make qemu`")
-    inputs = list(BOARD_DIR.glob("*")) + list(SIM.glob("*.py"))
+    inputs = list(BOARD_DIR.glob("*")) + list(SIM.glob("*.py")) + list((ROOT / "bench").glob("board*.py"))
     if elf == FROZEN_ELF:
         inputs += list(FIRMWARE.glob("*.py"))
     newer = [p.name for p in inputs if p.stat().st_mtime > elf.stat().st_mtime]
@@ -123,10 +123,13 @@ class QemuProcess:
         self.proc.stdin.write(data)
         self.proc.stdin.flush()
 
-    def read_until(self, marker: bytes, timeout: float) -> bytes:
-        """Output up to and including marker (QemuError on timeout or exit, with the tail)."""
+    def read_until(self, marker: bytes, timeout: float, watch: Callable[[], None] | None = None) -> bytes:
+        """Output up to and including marker (QemuError on timeout or exit, with the tail);
+        watch() is called about every second meanwhile (it may raise to give up)."""
         end = time.monotonic() + timeout
         while marker not in self.out:
+            if watch is not None:
+                watch()
             left = end - time.monotonic()
             if left <= 0:
                 raise QemuError(f"no {marker!r} from the qemu board in {timeout:g} s; "
@@ -135,25 +138,41 @@ class QemuProcess:
             if r:
                 chunk = os.read(self._fd, 65536)
                 if not chunk:
-                    err = self.proc.stderr.read().decode(errors="replace").strip() if self.proc.stderr else ""
-                    raise QemuError(f"QEMU exited (status {self.proc.wait()}) {err[-300:]}; "
+                    raise QemuError(f"QEMU exited (status {self.proc.wait()}): {self._stderr()}; "
                                     f"last output {self.out[-300:]!r}")
                 self.out += chunk
         i = self.out.index(marker) + len(marker)
         got, self.out = self.out[:i], self.out[i:]
         return got
 
-    def raw_repl(self, timeout: float = 20.0) -> None:
-        """Stop whatever runs (Ctrl-C) and enter the raw REPL."""
-        self.write(b"\r\x03\x03\x01")
-        self.read_until(RAW_BANNER, timeout)
+    def _stderr(self) -> str:
+        if self.proc.stderr is None or self.proc.poll() is None:
+            return ""
+        lines = [ln for ln in self.proc.stderr.read().decode(errors="replace").splitlines()
+                 if "has no peer" not in ln]             # QEMU's note on the unused network
+        return " | ".join(lines)[-300:]
 
-    def exec(self, code: str, timeout: float = 600.0) -> str:
+    def raw_repl(self, timeout: float = 20.0) -> None:
+        """Stop whatever runs (Ctrl-C) and enter the raw REPL (asked again every 2 s)."""
+        end = time.monotonic() + timeout
+        while True:
+            self.write(b"\r\x03\x03\x01")
+            try:
+                self.read_until(RAW_BANNER, min(2.0, max(0.1, end - time.monotonic())))
+                return
+            except QemuError:
+                if self.proc.poll() is not None:
+                    raise QemuError(f"QEMU exited (status {self.proc.returncode}): "
+                                    f"{self._stderr()}; last output {self.out[-300:]!r}") from None
+                if time.monotonic() >= end:
+                    raise
+
+    def exec(self, code: str, timeout: float = 600.0, watch: Callable[[], None] | None = None) -> str:
         """Run code in the raw REPL; its stdout. QemuError carrying the output and the
-        traceback when it raises."""
+        traceback when it raises. watch: as for read_until, while the code runs."""
         self.write(code.encode() + b"\x04")
         self.read_until(b"OK", 30.0)
-        out = self.read_until(b"\x04", timeout)[:-1]
+        out = self.read_until(b"\x04", timeout, watch)[:-1]
         err = self.read_until(b"\x04", 30.0)[:-1]
         self.read_until(b">", 30.0)
         text = out.decode(errors="replace").replace("\r\n", "\n")
@@ -234,7 +253,7 @@ def _digest(paths: Iterable[Path]) -> str:
     return h.hexdigest()[:16]
 
 
-def cached_image(name: str, items_for: "callable", inputs: Sequence[Path], elf: Path = ELF) -> Path:
+def cached_image(name: str, items_for: Callable[[Path], list[tuple[Path, str]]], inputs: Sequence[Path], elf: Path = ELF) -> Path:
     """A flash image of build/qemu/images/, made once per content of `inputs` (and build):
     items_for(tmpdir) gives the files to write. The caller copies it."""
     cache = BUILD / "qemu" / "images"
@@ -253,10 +272,29 @@ def cached_image(name: str, items_for: "callable", inputs: Sequence[Path], elf: 
 
 
 def firmware_image(firmware: Path = FIRMWARE, params: Path = PARAMS, elf: Path = ELF) -> Path:
-    """A flash image holding the firmware as `python -m host flash` leaves it (cached)."""
-    inputs = sorted(Path(firmware).glob("*.py")) + [Path(params)]
-    return cached_image("firmware", lambda tmp: firmware_items(Path(firmware), Path(params), tmp),
-                        inputs, elf)
+    """A flash image holding the firmware as `python -m host flash` leaves it (cached). For the
+    frozen build: main.py and the parameters only (the modules are in the build)."""
+    firmware, params = Path(firmware), Path(params)
+    inputs = sorted(firmware.glob("*.py")) + [params]
+    if elf == FROZEN_ELF:
+        items = [(firmware / "main.py", "main.py"), (params, "shared_params.json")]
+        return cached_image("frozen", lambda tmp: items, inputs, elf)
+    return cached_image("firmware", lambda tmp: firmware_items(firmware, params, tmp), inputs, elf)
+
+
+def run_script(source: str, image: Path | None = None, extra: Sequence[Path] = (),
+               elf: Path = ELF, heap: int = DEFAULT_HEAP, icount: bool = False,
+               settings: dict[str, object] | None = None, timeout: float = 1800.0) -> str:
+    """Run source on a fresh qemu board through its raw REPL; its output. The flash: a copy of
+    image (default: the firmware, firmware_image), plus the extra modules as .mpy files."""
+    with tempfile.TemporaryDirectory(prefix="robotworks-run-") as tmp:
+        flash = Path(tmp) / FLASH_IMAGE
+        shutil.copyfile(image or firmware_image(elf=elf), flash)
+        if extra:
+            fill_image(flash, compile_mpy(extra, Path(tmp) / "mpy"), elf)
+        with QemuProcess(elf, heap=heap, flash=flash, icount=icount, settings=settings) as q:
+            q.raw_repl()
+            return q.exec(source, timeout=timeout)
 
 
 # ---------------------------------------------------------------------------- the board

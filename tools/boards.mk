@@ -22,7 +22,7 @@ JOBS ?= 2
 QEMU_ELF := build/qemu/firmware.elf
 QEMU_FROZEN_ELF := build/qemu-frozen/firmware.elf
 UNIX_F32 := build/unix-f32/micropython
-QEMU_INPUTS := $(wildcard boards/qemu/*) $(wildcard sim/*.py)
+QEMU_INPUTS := $(wildcard boards/qemu/*) $(wildcard sim/*.py) $(wildcard bench/board*.py)
 
 # a quiet sub-make: its log goes to build/NAME.log, shown when it fails
 define quiet
@@ -54,7 +54,7 @@ $(MPY_CROSS): $(MPY_SRC)/.unpacked
 	@touch $@
 
 QEMU_MAKE = $(MAKE) -C $(MPY_SRC)/ports/qemu -j$(JOBS) BOARD=RWQEMU BOARD_DIR=$(abspath boards/qemu) \
-	MPY_LIB_DIR=$(abspath $(dir $(NOLIB))) MICROPY_MPYCROSS=$(abspath $(MPY_CROSS))
+	MPY_LIB_DIR=$(abspath $(dir $(NOLIB))) MICROPY_MPYCROSS=$(abspath $(MPY_CROSS)) CSUPEROPT=-O2
 
 $(QEMU_ELF): $(MPY_CROSS) $(NOLIB) $(QEMU_INPUTS) | toolchain-qemu
 	$(call quiet,qemu,$(QEMU_MAKE) BUILD=$(abspath build/qemu) FROZEN_MANIFEST=$(abspath boards/qemu/manifest.py))

@@ -17,13 +17,17 @@ CFLAGS += -DRW_HEAP_DEFAULT=$(RW_HEAP_DEFAULT)
 
 LDSCRIPT = mcu/arm/mps2.ld
 
+# as MicroPython's rp2 port builds a Pico's firmware: -Os, the VM, map and mpz at -O2 (the
+# Makefile passes CSUPEROPT=-O2 for vm.c and gc.c)
+$(BUILD)/py/map.o $(BUILD)/py/mpz.o: CFLAGS += -O2
+
 SRC_BOARD_O = shared/runtime/gchelper_native.o shared/runtime/gchelper_thumb1.o
 SRC_C += $(BOARD_DIR)/rwqemu.c
 
 # rwqemu.c takes over these calls of the port's own files
 rw_comma := ,
-LDFLAGS += $(addprefix -Wl$(rw_comma)--wrap=,uart_init uart_rx_chr uart_rx_any ticks_us \
-	mp_hal_delay_us mp_hal_delay_ms gc_init mp_init pyexec_friendly_repl)
+LDFLAGS += $(addprefix -Wl$(rw_comma)--wrap=,uart_init uart_rx_chr uart_rx_any ticks_us ticks_ms \
+	mp_hal_delay_us mp_hal_delay_ms gc_init mp_init pyexec_friendly_repl pyexec_raw_repl)
 
 MPY_CROSS_FLAGS += -march=armv6m
 

@@ -6,7 +6,7 @@
 //   - a UART receive interrupt with a 512-byte buffer, Ctrl-C (the interrupt character)
 //     raising KeyboardInterrupt in running code, as a Pico's USB CDC does;
 //   - sleeps and idle waits that let the host CPU rest (WFI) instead of spinning;
-//   - a monotonic ticks_us (SysTick at 25 MHz; under -icount shift=3 it counts instructions);
+//   - ticks_us/ticks_ms from a free-running counter (under -icount shift=3: instructions);
 //   - the GC heap size and the board's settings from QEMU's -append line ("heap=N KEY=VALUE");
 //   - a 1 MB flash block device (rwqemu.Flash) in RAM, loaded from and written through to a
 //     host file over semihosting ("flash=PATH"), so a reset or a new QEMU keeps it;
@@ -145,6 +145,44 @@ void __wrap_gc_init(void *start, void *end) {
     __real_gc_init(start, end);
 }
 
+// ---------------------------------------------------------------------------- time
+// Time comes from the MPS2 FPGA's free-running COUNTER, set to count microseconds (25 MHz /
+// 25). It follows QEMU's virtual clock: the PC's clock, or under -icount shift=3 executed
+// instructions (125 per µs). The port's ticks.c counts SysTick interrupts instead, which
+// QEMU loses while the CPU is busy (0.37 s of 0.77 s measured in a busy loop). Extended to
+// 64 bits here: every read, and SysTick each millisecond, see each 32-bit wrap.
+#define FPGAIO_COUNTER (*(volatile uint32_t *)0x40028018)
+#define FPGAIO_PRESCALE (*(volatile uint32_t *)0x4002801C)
+static uint32_t time_hi, time_lo;
+
+static uint64_t now_us(void) {
+    uint32_t primask;
+    __asm__ volatile ("mrs %0, primask\n cpsid i" : "=r" (primask));
+    uint32_t lo = FPGAIO_COUNTER;
+    if (lo < time_lo) {
+        time_hi++;
+    }
+    time_lo = lo;
+    uint64_t t = ((uint64_t)time_hi << 32) | lo;
+    __asm__ volatile ("msr primask, %0" : : "r" (primask));
+    return t;
+}
+
+static void (*port_systick)(void);
+
+static void systick(void) {
+    now_us();
+    port_systick();
+}
+
+uintptr_t __wrap_ticks_us(void) {
+    return (uint32_t)now_us();
+}
+
+uintptr_t __wrap_ticks_ms(void) {
+    return (uint32_t)(now_us() / 1000);
+}
+
 // ---------------------------------------------------------------------------- UART
 // CMSDK APB UART0 of the MPS2 (QEMU: cmsdk-apb-uart, receive interrupt = IRQ 0). QEMU holds
 // a byte back until the one before was read, so a full buffer here pushes back to the host.
@@ -164,12 +202,18 @@ typedef struct {
 static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint32_t rx_head, rx_tail;   // head: next write (IRQ), tail: next read
 
+// From a reset until a REPL or main.py runs, no interrupt character is set: a Ctrl-C then (a
+// tool that stops the firmware right after a reset) means "do not run main.py" (boot below).
+static volatile bool booting = true, boot_interrupted;
+
 // take bytes from the UART while there is room; the interrupt character goes to the VM
 static void rx_drain(void) {
     while ((UART0->STATE & STATE_RXFULL) && rx_head - rx_tail < RX_SIZE) {
         int c = UART0->DATA & 0xff;
         if (c == mp_interrupt_char) {
             mp_sched_keyboard_interrupt();
+        } else if (c == 3 && booting) {
+            boot_interrupted = true;
         } else {
             rx_buf[rx_head % RX_SIZE] = (uint8_t)c;
             rx_head++;
@@ -196,6 +240,9 @@ void __wrap_uart_init(void) {
         vectors[i] = vectors[3];            // the port's HardFault handler
     }
     vectors[16 + UART0_RX_IRQ] = (uint32_t)uart0_rx_irq;
+    port_systick = (void (*)(void))isr_vector[15];
+    vectors[15] = (uint32_t)systick;
+    FPGAIO_PRESCALE = 24;                   // COUNTER in µs
     SCB_VTOR = (uint32_t)vectors;
     UART0->CTRL |= CTRL_RX_INTEN;
     NVIC_ISER = 1u << UART0_RX_IRQ;
@@ -221,35 +268,7 @@ int __wrap_uart_rx_chr(void) {
     return c;
 }
 
-// ---------------------------------------------------------------------------- time
-uintptr_t ticks_ms(void);
-
-// SysTick (25 MHz, reloaded every 1 ms) and the port's millisecond count (ticks.c, from its
-// interrupt). QEMU may deliver that interrupt a little after the counter wrapped, so the
-// millisecond count can be stale while the counter has started the next millisecond: seen
-// as the down-counter going up within one millisecond count. Counted here, time never
-// steps back.
-#define SYSTICK_RVR (*(volatile uint32_t *)0xE000E014)
-#define SYSTICK_CVR (*(volatile uint32_t *)0xE000E018)
-static uint32_t seen_ms, seen_cvr, late;
-
-uintptr_t __wrap_ticks_us(void) {
-    uint32_t ms, cvr;
-    do {
-        ms = ticks_ms();
-        cvr = SYSTICK_CVR;
-    } while (ms != ticks_ms());
-    if (ms != seen_ms) {
-        late = 0;                           // the interrupt has counted every wrap
-    } else if (cvr > seen_cvr) {
-        late = 1;                           // wrapped, not counted yet
-    }
-    seen_ms = ms;
-    seen_cvr = cvr;
-    uint32_t rvr = SYSTICK_RVR;
-    return (ms + late) * 1000 + (rvr - cvr) * 1000 / (rvr + 1);
-}
-
+// ---------------------------------------------------------------------------- sleeps
 // waits of 1 ms or more sleep (WFI until SysTick or a byte); the last stretch spins
 void __wrap_mp_hal_delay_us(mp_uint_t us) {
     mp_uint_t t0 = mp_hal_ticks_us();
@@ -495,6 +514,8 @@ static bool run_main;
 
 void __real_mp_init(void);
 void __wrap_mp_init(void) {
+    booting = true;
+    boot_interrupted = false;
     __real_mp_init();
     pyexec_frozen_module("_boot.py", false);
     pyexec_file_if_exists("boot.py");
@@ -505,13 +526,13 @@ int __real_pyexec_friendly_repl(void);
 int __wrap_pyexec_friendly_repl(void) {
     if (run_main) {
         run_main = false;
-        if (mp_import_stat("main.py") == MP_IMPORT_STAT_FILE) {
+        if (!boot_interrupted && mp_import_stat("main.py") == MP_IMPORT_STAT_FILE) {
             // the simulated arm first (a no-op without the firmware's parameters)
             int ret = pyexec_frozen_module("_plant.py", true);
             if (ret & PYEXEC_FORCED_EXIT) {
                 return ret;
             }
-            if (ret == PYEXEC_NORMAL_EXIT) {
+            if (ret == PYEXEC_NORMAL_EXIT && !boot_interrupted) {
                 ret = pyexec_file("main.py");
                 if (ret & PYEXEC_FORCED_EXIT) {
                     return ret;                 // SystemExit: a soft reset
@@ -519,5 +540,12 @@ int __wrap_pyexec_friendly_repl(void) {
             }
         }
     }
+    booting = false;
     return __real_pyexec_friendly_repl();
+}
+
+int __real_pyexec_raw_repl(void);
+int __wrap_pyexec_raw_repl(void) {
+    booting = false;
+    return __real_pyexec_raw_repl();
 }

@@ -1,0 +1,92 @@
+# board_memory.py - the firmware's live heap on a board (gc.mem_alloc after gc.collect), step by step.
+#
+# Frozen into the qemu board's build with the simulated arm, so that only the firmware is on its
+# heap: `import board_memory; board_memory.measure(chip)` (tests/test_qemu_memory.py), the
+# firmware on the flash as .mpy files (or frozen in too). Prints 'MEM <step> <live bytes>'
+# after each step; a step's cost is its difference to the one before:
+#   start           the interpreter, the mounted flash, the mock machine module
+#   sim             the rig's and the plant's module objects (sim/, not on a real board)
+#   import:<name>   each firmware module, in dependency order (bytecode, tables, classes)
+#   plant           the simulated arm and its own copy of the parameters
+#   boot            main.boot(): parameters, board, servos, axis, App, G-code parser
+#   part:<name>     (breakdown=True, instead of boot) the same objects made one by one
+#   idle, jog, queued16   after a move; the most during a continuous jog; 16 G-code blocks queued
+import gc
+
+ORDER = ("params", "rotation", "kinematics", "rigm", "jog", "ramp", "trajectory", "motion",
+         "statics", "persist", "servo", "tasks", "protocol", "axis", "board", "commands",
+         "gcode", "app", "main")
+
+
+def live():
+    gc.collect()
+    return gc.mem_alloc()
+
+
+def mark(step, value=None):
+    print("MEM %s %d" % (step, live() if value is None else value))
+
+
+def measure(chip="rp2", breakdown=False):
+    mark("start")
+    print("MEM heap %d" % (gc.mem_free() + gc.mem_alloc()))
+    import boardrig
+    mark("sim")
+    for name in ORDER:
+        __import__(name)
+        mark("import:" + name)
+    rig = boardrig.BoardRig(chip, boot=False)
+    mark("plant")
+    if breakdown:
+        import app as _app
+        import axis as _axis
+        import board as _board
+        import gcode as _gcode
+        import params as _params
+        import servo as _servo
+        p = _params.load("shared_params.json")
+        mark("part:params")
+        b = _board.Board(p)
+        mark("part:board")
+        cal, problem = _servo.load_calibration(p)
+        servos = {}
+        for j in p["joints"]:
+            if j["type"] == "revolute":
+                servos[j["name"]] = _servo.from_params(b.servo_pwm[j["name"]], p, j["name"], cal[j["name"]])
+        mark("part:servos")
+        ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
+        mark("part:axis")
+        a = _app.App(p, servos, ax, print, rig.ticks_ms, estop=b.estop_pressed, cal_problem=problem)
+        mark("part:app")
+        a.gcode = _gcode.Parser(a)
+        mark("part:gcode")
+        del a, ax, servos, cal, b, p
+    else:
+        rig.boot()
+        mark("boot")
+        rig.send("MOVEJ 0 0 0 0 30 0")
+        rig.run_until_idle()
+        mark("idle")
+        most = 0
+        for k in range(150):
+            if k % 10 == 0:
+                rig.send("JOGV X %d" % (10 if (k // 50) % 2 == 0 else -10))
+            rig.cycle()
+            if k % 15 == 14:
+                assert rig.app.state == "Jog", rig.app.status()
+                most = max(most, live())
+        mark("jog", most)
+        rig.send(b"\x85")
+        rig.run_until_idle()
+        rig.answers()
+        rig.send("G21 G91")
+        for k in range(20):
+            rig.send("G1 X%.1f Y%.1f F60" % (0.5, 0.3 if k % 2 else -0.3))
+        n = 0
+        while len(rig.app.queue) < 16 and n < 600:
+            rig.cycle()
+            n += 1
+        assert len(rig.app.queue) == 16, (len(rig.app.queue), rig.out[-3:])
+        mark("queued16")
+        print("MEM ok_lines %d" % len([s for s in rig.out if s == "ok"]))
+    print("MEM done 0")
