@@ -121,9 +121,21 @@ class Hung(Exception):
 
 
 def run_unix(binary: str, module: str, cpu_limit: float | None) -> Outcome:
-    """tests/fw/run.py MODULE under a unix-port binary; stopped past cpu_limit CPU seconds."""
+    """tests/fw/run.py MODULE under a unix-port binary; stopped past cpu_limit CPU seconds.
+    It runs in a folder of its own (the rigs' flash folders go there, not into tests/fw, and
+    two runs of one module at the same time do not meet)."""
     env = dict(os.environ, MICROPYPATH=f"{FIRMWARE}:{FWTESTS}:{ROOT / 'sim'}")
-    p = subprocess.Popen([binary, "-X", "heapsize=4M", str(FWTESTS / "run.py"), module], cwd=ROOT,
+    cwd = Path(tempfile.mkdtemp(prefix="robotworks-fwu-"))
+    (cwd / "tests" / "fw").mkdir(parents=True)
+    shutil.copyfile(ROOT / "shared_params.json", cwd / "shared_params.json")
+    try:
+        return _run_unix(binary, module, cpu_limit, env, cwd)
+    finally:
+        shutil.rmtree(cwd, ignore_errors=True)
+
+
+def _run_unix(binary: str, module: str, cpu_limit: float | None, env: dict, cwd: Path) -> Outcome:
+    p = subprocess.Popen([binary, "-X", "heapsize=4M", str(FWTESTS / "run.py"), module], cwd=cwd,
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     out = b""
     cpu = 0.0
