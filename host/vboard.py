@@ -613,10 +613,12 @@ class VBoardProcess:
                  stderr: int | IO | None = None, verbose: bool = False,
                  target: str | None = None) -> None:
         cmd = [sys.executable, "-m", "host"] + (["-v"] if verbose else []) + ["vboard"]
-        # which kind of board (vboard --target); $ROBOTWORKS_VBOARD_TARGET for a whole test run
+        # which kind of board (vboard --target) and its heap: $ROBOTWORKS_VBOARD_TARGET and
+        # $ROBOTWORKS_VBOARD_HEAP for a whole test run (tests/test_board_*.py)
         target = target or os.environ.get("ROBOTWORKS_VBOARD_TARGET")
         if target:
             cmd += ["--target", target]
+        heap = heap or os.environ.get("ROBOTWORKS_VBOARD_HEAP")
         if blank:
             cmd.append("--blank")
         if heap is not None:

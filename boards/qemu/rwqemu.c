@@ -5,7 +5,7 @@
 // lacks:
 //   - a UART receive interrupt with a 512-byte buffer, Ctrl-C (the interrupt character)
 //     raising KeyboardInterrupt in running code, as a Pico's USB CDC does;
-//   - sleeps and idle waits that let the host CPU rest (WFI) instead of spinning;
+//   - sleeps and idle waits that let the host CPU rest (WFI, a timer wakes it) instead of spinning;
 //   - ticks_us/ticks_ms from a free-running counter (under -icount shift=3: instructions);
 //   - the GC heap size and the board's settings from QEMU's -append line ("heap=N KEY=VALUE");
 //   - a 1 MB flash block device (rwqemu.Flash) in RAM, loaded from and written through to a
@@ -37,7 +37,6 @@
 #define SYS_GET_CMDLINE 0x15
 #define MODE_RB_PLUS 3      // "r+b"
 #define MODE_WB_PLUS 7      // "w+b"
-#define MODE_AB 9           // "ab"
 
 static uint32_t semi(uint32_t op, const void *args) {
     register uint32_t r0 __asm__ ("r0") = op;
@@ -183,6 +182,60 @@ uintptr_t __wrap_ticks_ms(void) {
     return (uint32_t)(now_us() / 1000);
 }
 
+// ---------------------------------------------------------------------------- sleeps
+// A wait sleeps (WFI) until a one-shot of the MPS2's CMSDK timer 0 (25 MHz, IRQ 8) ends it,
+// or a byte or SysTick comes first; the last few microseconds spin.
+typedef struct {
+    volatile uint32_t CTRL, VALUE, RELOAD, INTSTATUS;
+} timer_t;
+#define TIMER0 ((timer_t *)0x40000000)
+#define TIMER0_IRQ (8)
+#define TIMER_EN (1)
+#define TIMER_IRQEN (8)
+
+static void timer0_irq(void) {
+    TIMER0->CTRL = 0;
+    TIMER0->INTSTATUS = 1;
+}
+
+static void sleep_until(mp_uint_t t0, mp_uint_t us) {
+    for (;;) {
+        mp_uint_t dt = mp_hal_ticks_us() - t0;
+        if (dt >= us) {
+            return;
+        }
+        if (us - dt > 20) {
+            uint32_t n = (us - dt - 10) * 25;   // QEMU's timer raises nothing with RELOAD 0
+            TIMER0->CTRL = 0;
+            TIMER0->RELOAD = n;
+            TIMER0->VALUE = n;
+            TIMER0->CTRL = TIMER_EN | TIMER_IRQEN;
+            __asm__ volatile ("wfi");
+        }
+    }
+}
+
+void __wrap_mp_hal_delay_us(mp_uint_t us) {
+    sleep_until(mp_hal_ticks_us(), us);
+}
+
+void __wrap_mp_hal_delay_ms(mp_uint_t ms) {
+    mp_uint_t t0 = mp_hal_ticks_ms();
+    do {
+        mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);   // Ctrl-C ends a sleep
+        sleep_until(mp_hal_ticks_us(), 1000);
+    } while (mp_hal_ticks_ms() - t0 < ms);
+}
+
+static uint64_t boot_epoch_s;
+
+uint64_t mp_hal_time_ns(void) {
+    if (!boot_epoch_s) {
+        boot_epoch_s = semi(SYS_TIME, NULL) - mp_hal_ticks_ms() / 1000;
+    }
+    return (boot_epoch_s * 1000 + mp_hal_ticks_ms()) * 1000000ull;
+}
+
 // ---------------------------------------------------------------------------- UART
 // CMSDK APB UART0 of the MPS2 (QEMU: cmsdk-apb-uart, receive interrupt = IRQ 0). QEMU holds
 // a byte back until the one before was read, so a full buffer here pushes back to the host.
@@ -202,9 +255,11 @@ typedef struct {
 static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint32_t rx_head, rx_tail;   // head: next write (IRQ), tail: next read
 
-// From a reset until a REPL or main.py runs, no interrupt character is set: a Ctrl-C then (a
-// tool that stops the firmware right after a reset) means "do not run main.py" (boot below).
+// From a reset until a REPL starts, MicroPython sets no interrupt character but while code
+// runs (not while main.py compiles): a Ctrl-C then (a tool that stops the firmware right
+// after a reset) means "do not run main.py", or stop it as soon as it starts (boot below).
 static volatile bool booting = true, boot_interrupted;
+static volatile bool starting_main;        // past _boot.py and boot.py: a Ctrl-C may stop code
 
 // take bytes from the UART while there is room; the interrupt character goes to the VM
 static void rx_drain(void) {
@@ -214,6 +269,9 @@ static void rx_drain(void) {
             mp_sched_keyboard_interrupt();
         } else if (c == 3 && booting) {
             boot_interrupted = true;
+            if (starting_main) {
+                mp_sched_keyboard_interrupt();  // raised when main.py's first line runs
+            }
         } else {
             rx_buf[rx_head % RX_SIZE] = (uint8_t)c;
             rx_head++;
@@ -225,6 +283,8 @@ static void uart0_rx_irq(void) {
     UART0->INTSTATUS = INT_RX;
     rx_drain();
 }
+
+static void rx_poll(void);
 
 // the port's 16 exception vectors plus the MPS2's 32 interrupts, in RAM (VTOR points here)
 static uint32_t vectors[48] __attribute__((aligned(256)));
@@ -240,19 +300,37 @@ void __wrap_uart_init(void) {
         vectors[i] = vectors[3];            // the port's HardFault handler
     }
     vectors[16 + UART0_RX_IRQ] = (uint32_t)uart0_rx_irq;
+    vectors[16 + TIMER0_IRQ] = (uint32_t)timer0_irq;
     port_systick = (void (*)(void))isr_vector[15];
     vectors[15] = (uint32_t)systick;
     FPGAIO_PRESCALE = 24;                   // COUNTER in µs
     SCB_VTOR = (uint32_t)vectors;
     UART0->CTRL |= CTRL_RX_INTEN;
-    NVIC_ISER = 1u << UART0_RX_IRQ;
+    NVIC_ISER = (1u << UART0_RX_IRQ) | (1u << TIMER0_IRQ);
+    rx_poll();          // a byte that came before the interrupt was on raises none: take it
+}
+
+// the buffer is empty: take what waits in the UART (a byte whose interrupt was missed would
+// otherwise block the line for good: QEMU holds the next one back until it is read)
+static void rx_poll(void) {
+    if (UART0->STATE & STATE_RXFULL) {
+        __asm__ volatile ("cpsid i");
+        rx_drain();
+        __asm__ volatile ("cpsie i");
+    }
 }
 
 int __wrap_uart_rx_any(void) {
+    if (rx_head == rx_tail) {
+        rx_poll();
+    }
     return rx_head != rx_tail;
 }
 
 int __wrap_uart_rx_chr(void) {
+    if (rx_head == rx_tail) {
+        rx_poll();
+    }
     if (rx_head == rx_tail) {
         // nothing yet: a pending Ctrl-C is raised here (a read waiting for input can be
         // interrupted), else sleep until the next interrupt (a byte, or SysTick within 1 ms)
@@ -266,40 +344,6 @@ int __wrap_uart_rx_chr(void) {
     rx_drain();                             // what waited in the UART while the buffer was full
     __asm__ volatile ("cpsie i");
     return c;
-}
-
-// ---------------------------------------------------------------------------- sleeps
-// waits of 1 ms or more sleep (WFI until SysTick or a byte); the last stretch spins
-void __wrap_mp_hal_delay_us(mp_uint_t us) {
-    mp_uint_t t0 = mp_hal_ticks_us();
-    for (;;) {
-        mp_uint_t dt = mp_hal_ticks_us() - t0;
-        if (dt >= us) {
-            return;
-        }
-        if (us - dt > 1100) {
-            __asm__ volatile ("wfi");
-        }
-    }
-}
-
-void __wrap_mp_hal_delay_ms(mp_uint_t ms) {
-    mp_uint_t t0 = mp_hal_ticks_ms();
-    do {
-        mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);   // Ctrl-C ends a sleep
-        if (mp_hal_ticks_ms() - t0 < ms) {
-            __asm__ volatile ("wfi");
-        }
-    } while (mp_hal_ticks_ms() - t0 < ms);
-}
-
-static uint64_t boot_epoch_s;
-
-uint64_t mp_hal_time_ns(void) {
-    if (!boot_epoch_s) {
-        boot_epoch_s = semi(SYS_TIME, NULL) - mp_hal_ticks_ms() / 1000;
-    }
-    return (boot_epoch_s * 1000 + mp_hal_ticks_ms()) * 1000000ull;
 }
 
 // ---------------------------------------------------------------------------- flash
@@ -455,10 +499,17 @@ static MP_DEFINE_CONST_FUN_OBJ_VAR_BETWEEN(rw_getenv_obj, 1, 2, rw_getenv);
 static mp_obj_t rw_host_append(mp_obj_t path, mp_obj_t data) {
     mp_buffer_info_t buf;
     mp_get_buffer_raise(data, &buf, MP_BUFFER_READ);
-    int fd = host_open(mp_obj_str_get_str(path), MODE_AB);
+    // QEMU 7.2 opens "ab" without O_APPEND (each write lands at 0): write at the length
+    const char *p = mp_obj_str_get_str(path);
+    int fd = host_open(p, MODE_RB_PLUS);
+    if (fd < 0) {
+        fd = host_open(p, MODE_WB_PLUS);
+    }
     if (fd < 0) {
         mp_raise_OSError(MP_ENOENT);
     }
+    int len = host_flen(fd);
+    host_seek(fd, len > 0 ? len : 0);
     uint32_t n = host_rw(SYS_WRITE, fd, buf.buf, buf.len);
     host_close(fd);
     if (n != buf.len) {
@@ -515,17 +566,27 @@ static bool run_main;
 void __real_mp_init(void);
 void __wrap_mp_init(void) {
     booting = true;
-    boot_interrupted = false;
     __real_mp_init();
     pyexec_frozen_module("_boot.py", false);
     pyexec_file_if_exists("boot.py");
     run_main = pyexec_mode_kind == PYEXEC_MODE_FRIENDLY_REPL;
 }
 
+// a REPL starts: a Ctrl-C from the boot that found nothing to stop is forgotten
+static void boot_done(void) {
+    if (boot_interrupted && MP_STATE_MAIN_THREAD(mp_pending_exception) == MP_OBJ_FROM_PTR(&MP_STATE_VM(mp_kbd_exception))) {
+        MP_STATE_MAIN_THREAD(mp_pending_exception) = MP_OBJ_NULL;
+    }
+    booting = false;
+    boot_interrupted = false;
+    starting_main = false;
+}
+
 int __real_pyexec_friendly_repl(void);
 int __wrap_pyexec_friendly_repl(void) {
     if (run_main) {
         run_main = false;
+        starting_main = true;
         if (!boot_interrupted && mp_import_stat("main.py") == MP_IMPORT_STAT_FILE) {
             // the simulated arm first (a no-op without the firmware's parameters)
             int ret = pyexec_frozen_module("_plant.py", true);
@@ -540,12 +601,12 @@ int __wrap_pyexec_friendly_repl(void) {
             }
         }
     }
-    booting = false;
+    boot_done();
     return __real_pyexec_friendly_repl();
 }
 
 int __real_pyexec_raw_repl(void);
 int __wrap_pyexec_raw_repl(void) {
-    booting = false;
+    boot_done();
     return __real_pyexec_raw_repl();
 }

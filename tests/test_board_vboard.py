@@ -1,0 +1,260 @@
+"""The virtual board's tests (tests/test_vboard.py, tests/test_flash.py) on the qemu board.
+
+The same test functions run with `vboard --target qemu` behind VBoardProcess
+($ROBOTWORKS_VBOARD_TARGET). Where a test looks at the unix board's insides (its flash is a
+folder of files there; here the folder holds flash.img, the littlefs image), a version below
+asks the board instead, for the same fact. Added: what persists on the board's flash across
+resets and a new QEMU, and `mpremote mount`.
+
+`make test` runs the smoke subset (SMOKE); `make test-board` (ROBOTWORKS_TEST_BOARD=all) all.
+The board's heap here is 256 KB: the firmware as .mpy files needs more than 192 KB with a
+full planner queue (tests/test_qemu_memory.py holds that figure); these tests are about the
+protocol, ports and resets.
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import time
+from pathlib import Path
+
+import pytest
+import test_flash
+import test_vboard
+from conftest import ROOT
+from test_flash import run_flash, standin_firmware
+from test_vboard import (Term, _alive, _children, _wait_gone, board, boot_number, board_flash,  # noqa: F401
+                         mpremote, standin_flash)
+
+from host import vboard_qemu as vq
+from host.vboard import VBoardProcess, parse_size
+
+FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
+HEAP = "256K"
+SMOKE = {"test_pyserial_talks_to_the_firmware", "test_ctrl_c_reaches_the_repl_and_mpremote_works",
+         "test_resets_restart_main_on_the_same_port", "test_mpremote_right_after_a_reset",
+         "test_flash_a_blank_virtual_board_then_use_it",
+         "test_calibration_tasks_and_pose_persist_across_resets"}
+BOARD_TESTS = {
+    test_vboard: ("test_port_is_the_first_line_at_once", "test_pyserial_talks_to_the_firmware",
+                  "test_mpremote_right_after_a_reset", "test_heap_option_caps_the_firmware",
+                  "test_sigkill_of_the_supervisor_kills_micropython_and_the_next_board_sweeps"),
+    test_flash: ("test_port_users_sees_a_plain_open", "test_a_firmware_that_fails_at_boot_is_reported",
+                 "test_flash_the_real_firmware"),
+}
+for _mod, _names in BOARD_TESTS.items():
+    for _name in _names:
+        if FULL or _name in SMOKE:
+            globals()[_name] = getattr(_mod, _name)
+
+
+@pytest.fixture(autouse=True)
+def qemu_target(monkeypatch):
+    monkeypatch.setenv("ROBOTWORKS_VBOARD_TARGET", "qemu")
+    monkeypatch.setenv("ROBOTWORKS_VBOARD_HEAP", HEAP)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def qemu_build():
+    import subprocess
+    r = subprocess.run(["make", "-s", "qemu"], cwd=ROOT, capture_output=True, text=True, timeout=3600)
+    assert r.returncode == 0, "make qemu failed:\n" + (r.stdout + r.stderr)[-3000:]
+
+
+def flash_names(port: str) -> set[str]:
+    return set(re.findall(r"^\s*\d+\s+(\S+)$", mpremote(port, "fs", "ls"), re.M))
+
+
+def smoke(fn):
+    """Defined here for the qemu board; in `make test` only when in SMOKE."""
+    return fn if FULL or fn.__name__ in SMOKE else None
+
+
+# ---------------------------------------------------------------------------- test_vboard's, asking the board
+@smoke
+def test_ctrl_c_reaches_the_repl_and_mpremote_works(board, tmp_path):
+    with Term(board.port) as t:
+        t.ask()
+        t.send(b"\x03")
+        t.expect(rb"KeyboardInterrupt")
+        t.expect(rb">>> ")
+        t.send(b"6*7\r")
+        t.expect(rb"42\r\n>>> ")
+    assert {"main.py", "boots.txt"} <= flash_names(board.port)
+    assert mpremote(board.port, "exec", "import machine; print(hasattr(machine, 'HW'), 6 * 7)").split() == ["True", "42"]
+    src = tmp_path / "hello.py"
+    src.write_text("print('hello from flash')\n")
+    mpremote(board.port, "fs", "cp", str(src), ":hello.py")
+    # on the board's flash: littlefs keeps a small file's bytes in the image as they are
+    assert b"print('hello from flash')" in (tmp_path / "flash" / vq.FLASH_IMAGE).read_bytes()
+    assert "hello from flash" in mpremote(board.port, "exec", "import hello")
+
+
+@smoke
+def test_resets_restart_main_on_the_same_port(board):
+    port = board.port
+    with Term(port) as t:
+        assert boot_number(t.ask()) == 1
+        t.send(b"\x03")                       # soft reset from the REPL: Ctrl-C, Ctrl-D
+        t.expect(rb">>> ")
+        t.send(b"\x04")
+        t.expect(rb"MPY: soft reboot\r\n")
+        t.expect(rb"standin boot 2")
+        assert boot_number(t.ask()) == 2
+        t.send(b"RESET\n")                    # machine.reset() from the firmware
+        t.expect(rb"standin boot 3")
+        assert boot_number(t.ask()) == 3
+        t.send(b"\x03")                       # machine.reset() typed at the REPL
+        t.expect(rb">>> ")
+        t.send(b"import machine; machine.reset()\r")
+        t.expect(rb"standin boot 4")
+    # mpremote: its soft reset happens in the raw REPL, so main.py does not run; reset runs it
+    mpremote(port, "soft-reset")
+    assert mpremote(port, "fs", "cat", ":boots.txt").strip() == "4"
+    mpremote(port, "reset")
+    with Term(port) as t:
+        assert boot_number(t.ask()) == 5
+    assert board.proc.poll() is None and os.path.exists(port)
+
+
+@smoke
+def test_blank_board_has_an_empty_flash_and_a_repl():
+    with VBoardProcess(blank=True) as vb:
+        with Term(vb.port) as t:
+            t.send(b"\r")
+            t.expect(rb">>> ")
+            t.send(b"?\r")                      # no firmware: the REPL answers, not `<Idle|`
+            t.expect(rb"SyntaxError")
+        assert mpremote(vb.port, "fs", "ls").strip() == "ls :"
+        total, bits = map(int, mpremote(vb.port, "exec", "import gc, sys; "
+                                        "print(gc.mem_free() + gc.mem_alloc(), 64 if sys.maxsize > 1 << 32 else 32)").split())
+        cap = parse_size(HEAP)
+        assert bits == 32 and 0.95 * cap <= total <= cap
+        out = mpremote(vb.port, "exec", "try:\n b = bytearray(%d)\nexcept MemoryError:\n print('MemoryError')" % cap)
+        assert "MemoryError" in out
+
+
+@smoke
+def test_default_flash_holds_the_firmware():
+    with VBoardProcess() as vb:
+        with Term(vb.port) as t:
+            assert t.ask(pattern=rb"<[^>\r\n]*>", timeout=20).startswith("<")
+        names = flash_names(vb.port)
+    for f in ROOT.joinpath("firmware").glob("*.py"):     # as `flash` leaves a board: .mpy
+        assert (f.name if f.name in ("main.py", "boot.py") else f.stem + ".mpy") in names
+    assert "shared_params.json" in names
+
+
+@smoke
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_stop_leaves_no_process_and_no_temp_folder(sig):
+    import json
+    vb = VBoardProcess(extra=["--json"])
+    info = json.loads(vb.port)
+    flash = Path(info["flash"])
+    assert (flash / vq.FLASH_IMAGE).is_file() and info["heap"] == parse_size(HEAP)
+    end = time.monotonic() + 5
+    while not _children(vb.pid) and time.monotonic() < end:
+        time.sleep(0.05)
+    kids = _children(vb.pid)
+    assert kids, "QEMU is not running"
+    vb.proc.send_signal(sig)
+    assert vb.proc.wait(10) == 0
+    vb.stop()
+    for k in kids:
+        assert _wait_gone(k), f"QEMU (pid {k}) outlived the board"
+    assert not flash.parent.exists(), "temporary folder left behind"
+
+
+# ---------------------------------------------------------------------------- test_flash's, asking the board
+@smoke
+def test_busy_port_is_refused(tmp_path):
+    fw = standin_firmware(tmp_path)
+    with VBoardProcess(flash=tmp_path / "flash", blank=True) as vb:
+        with Term(vb.port):
+            r = run_flash("--port", vb.port, "--firmware", str(fw))
+            assert r.returncode == 1
+            assert re.fullmatch(rf"robotworks flash: error: port {vb.port} is busy, used by {os.getpid()} .*\n",
+                                r.stderr)
+        assert mpremote(vb.port, "fs", "ls").strip() == "ls :"      # nothing was touched
+
+
+@smoke
+def test_flash_a_blank_virtual_board_then_use_it(tmp_path):
+    fw = standin_firmware(tmp_path)
+    modules = sorted(p.stem for p in fw.glob("*.py") if p.name != "main.py")
+    with VBoardProcess(flash=tmp_path / "flash", blank=True) as vb:
+        r = run_flash("--port", vb.port, "--firmware", str(fw))
+        assert r.returncode == 0, r.stderr
+        out = r.stdout
+        assert "mpy v6.3" in out and "armv6m" in out and f"[1/{len(modules) + 2}]" in out
+        assert f"[{len(modules) + 2}/{len(modules) + 2}] main.py" in out      # main.py last
+        assert re.search(r"the firmware answers: <Idle\|.*Boot:1.*Kin:kinematics.mpy", out)
+        with Term(vb.port) as t:                 # the flashed firmware runs from the board
+            status = t.ask()
+            assert "Arm:1" in status and "Sim:1" in status and "Kin:kinematics.mpy" in status
+        names = flash_names(vb.port)
+        assert {m + ".mpy" for m in modules} <= names
+        assert {"main.py", "shared_params.json"} <= names and not names & {m + ".py" for m in modules}
+
+
+# ---------------------------------------------------------------------------- the qemu board's flash
+def _answers(t: Term, line: str) -> str:
+    t.send(line.encode() + b"\n")
+    return t.expect(rb"(ok|error:\d+[^\r\n]*)\r").group(1).decode()
+
+
+def _idle_q(t: Term) -> list[float]:
+    st = t.ask(pattern=rb"<Idle\|[^>\r\n]*>", timeout=30)
+    return [float(x) for x in re.search(r"Q:([^|>]*)", st).group(1).split(",")]
+
+
+@smoke
+def test_calibration_tasks_and_pose_persist_across_resets(tmp_path):
+    """CAL + CAL SAVE, TASK SET and the last Idle pose are on the board's flash after a soft
+    reset, a hard reset and a new QEMU on the same --flash folder."""
+    flash = tmp_path / "flash"
+    pose = [12.0, 3.0, -20.0, 10.0, 40.0, -15.0]
+    with VBoardProcess(flash=flash) as vb:
+        with Term(vb.port) as t:
+            t.ask(timeout=30)
+            assert _answers(t, "CAL q3 -90 510 90 2490 1.5") == "ok"
+            assert _answers(t, "CAL SAVE") == "ok"
+            assert _answers(t, "TASK SET keep 5 2 10 0 30 0") == "ok"
+            assert _answers(t, "MOVEJ " + " ".join("%g" % v for v in pose)) == "ok"
+            time.sleep(0.5)
+            assert max(abs(a - b) for a, b in zip(_idle_q(t), pose)) < 0.05
+            t.send(b"\x03")                   # MicroPython's soft reset: Ctrl-C, Ctrl-D
+            t.expect(rb">>> ")
+            t.send(b"\x04")
+            t.expect(rb"MPY: soft reboot")
+            _check_kept(t, pose)
+        mpremote(vb.port, "reset")            # hard reset
+        with Term(vb.port) as t:
+            _check_kept(t, pose)
+    with VBoardProcess(flash=flash) as vb:    # a new QEMU, the same flash.img
+        with Term(vb.port) as t:
+            _check_kept(t, pose)
+
+
+def _check_kept(t: Term, pose: list[float]) -> None:
+    assert max(abs(a - b) for a, b in zip(_idle_q(t), pose)) < 0.05
+    t.send(b"CAL\n")
+    cal = t.expect(rb"\[CAL:q3:([^\]]*)\]").group(1).decode().split(",")
+    assert [float(x) for x in cal[:4]] == [-90.0, 510.0, 90.0, 2490.0], cal
+    t.send(b"TASK LIST\n")
+    t.expect(rb"keep")
+    t.expect(rb"ok\r")
+
+
+@smoke
+def test_mpremote_mount_lends_the_pc_folder(tmp_path):
+    (tmp_path / "pc.py").write_text("print('from the pc', 6 * 7)\n")
+    with VBoardProcess(blank=True) as vb:
+        out = mpremote(vb.port, "mount", str(tmp_path), "exec", "import pc", timeout=60)
+    assert "from the pc 42" in out
+
+
+for _name in [n for n, v in list(globals().items()) if n.startswith("test_") and v is None]:
+    del globals()[_name]
