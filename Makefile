@@ -43,7 +43,8 @@ test: $(STAMP) boards
 
 # the virtual-board tests (vboard, console, stream, tasks) against the qemu board, all of them
 test-board: $(STAMP) boards
-	ROBOTWORKS_TEST_BOARD=all $(BIN)/python -m pytest -q tests/test_board_vboard.py
+	ROBOTWORKS_TEST_BOARD=all $(BIN)/python -m pytest -q tests/test_board_vboard.py tests/test_board_console.py \
+		tests/test_qemu_memory.py
 
 bench: $(STAMP)
 	$(BIN)/python -m host.bench $(if $(PORT),--port $(PORT))

@@ -9,6 +9,16 @@ import sys
 import time
 
 MICROPYTHON = sys.implementation.name == "micropython"
+# on a board (the qemu board, a Pico): fewer random cases (their tables must fit a small heap
+# without fragmenting it) and each case timed with the collector off, after a collection, so
+# a figure is the call's own cost; the collection is a case of its own (fw_app gc_collect)
+BOARD = MICROPYTHON and sys.platform not in ("linux", "darwin", "win32")
+BOARD_CASES = 200
+
+
+def cases(n):
+    """How many random cases a script draws: n, at most BOARD_CASES on a board."""
+    return min(n, BOARD_CASES) if BOARD else n
 
 if MICROPYTHON:
     def _now_ns():
@@ -29,18 +39,33 @@ def median(xs):
     return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
 
 
-def measure(name, fn, cases, inner=10, target_us=None, target_bytes=None, cpython_target_us=None):
+def gc_off(on_board=True):
+    """On a board: a full collection, then the collector off, so what follows is timed alone."""
+    if BOARD and on_board:
+        gc.collect()
+        gc.disable()
+
+
+def gc_on():
+    gc.enable()
+
+
+def measure(name, fn, cases, inner=10, target_us=None, target_bytes=None, cpython_target_us=None,
+            nogc=True):
     """Median time per call of fn(*case) over the cases (each timed over `inner` calls), and
-    under MicroPython the median bytes allocated per call with the collector disabled."""
+    under MicroPython the median bytes allocated per call with the collector disabled.
+    nogc=False: a case that allocates more than a board's heap holds, collections included."""
     times = []
     allocs = []
     for case in cases:
+        gc_off(nogc)
         t0 = _now_ns()
         for _ in range(inner):
             fn(*case)
         t1 = _now_ns()
+        gc_on()
         times.append(_diff_ns(t0, t1) / inner / 1000.0)
-    if MICROPYTHON:
+    if MICROPYTHON and nogc:
         for case in cases[:200]:
             gc.collect()
             gc.disable()

@@ -1,8 +1,10 @@
-# fw_app.py - benchmark of one full control cycle while jogging: jog step, servo mapping, axis.
+# fw_app.py - benchmark of one full control cycle while jogging and while running a line, the
+# axis loop, and one full garbage collection with the firmware booted.
 #
 # The firmware runs on the simulated board (sim/machine.py) with no plant advancing, so the
 # time is the firmware's own: App.step(0.02) (continuous jog step with its singularity and
-# limit checks, five servo updates) plus one App.fast(0.001) (the l2 position loop).
+# limit checks, five servo updates; or the next point of a straight line) plus one
+# App.fast(0.001) (the l2 position loop).
 import gc
 
 import app as _app
@@ -53,14 +55,80 @@ for k in range(1200):
         allocs.append(gc.mem_alloc() - m0)
         gc.enable()
     else:
+        benchkit.gc_off()
         t0 = now()
         a.step(0.02)
         a.fast(0.001)
         times.append(diff(t0, now()) / 1000.0)
+        benchkit.gc_on()
     t[0] += 20
 assert a.state == "Jog", a.status()
 benchkit.report("control_cycle_jogging", times, allocs, target_us=150, target_bytes=10240)
-t0 = now()
-for _ in range(200):
-    a.fast(0.001)
-benchkit.report("axis_loop", [diff(t0, now()) / 1000.0 / 200])
+times = []
+allocs = []
+for _ in range(10):        # 10 groups of 20 updates (a board's heap holds 20 updates' garbage)
+    benchkit.gc_off()
+    t0 = now()
+    for _ in range(20):
+        a.fast(0.001)
+    times.append(diff(t0, now()) / 1000.0 / 20)
+    benchkit.gc_on()
+    if benchkit.MICROPYTHON:
+        gc.collect()
+        gc.disable()
+        m0 = gc.mem_alloc()
+        a.fast(0.001)
+        allocs.append(gc.mem_alloc() - m0)
+        gc.enable()
+benchkit.report("axis_loop", times, allocs)
+
+# a straight line playing: 40 mm back and forth, each line planned (not timed), then its
+# cycles timed while it runs (the l2 axis stays put: the lines keep l2)
+a.feed(b"\x85")
+for _ in range(100):
+    a.step(0.02)
+    t[0] += 20
+times = []
+allocs = []
+ends = (b"LINE 20 100 60\n", b"LINE -20 100 60\n")
+for k in range(6):
+    a.feed(ends[k % 2])
+    n = 0
+    while a.state != "Run" and n < 400:     # planned a few points a cycle, then it plays
+        a.step(0.02)
+        a.fast(0.001)
+        t[0] += 20
+        n += 1
+    while a.state == "Run" and len(times) + len(allocs) < 600:
+        if benchkit.MICROPYTHON and n % 3 == 0:
+            gc.collect()
+            gc.disable()
+            m0 = gc.mem_alloc()
+            a.step(0.02)
+            a.fast(0.001)
+            allocs.append(gc.mem_alloc() - m0)
+            gc.enable()
+        else:
+            benchkit.gc_off()
+            t0 = now()
+            a.step(0.02)
+            a.fast(0.001)
+            times.append(diff(t0, now()) / 1000.0)
+            benchkit.gc_on()
+        t[0] += 20
+        n += 1
+assert len(times) > 100, (len(times), a.status(), out[-3:])
+benchkit.report("control_cycle_line", times, allocs)
+
+# one full collection with all of that live (the heap as the interpreter was started with),
+# and what is live and free then (bytes; the time column is 0): how often a board collects
+if benchkit.MICROPYTHON:
+    times = []
+    for _ in range(5):
+        t0 = now()
+        gc.collect()
+        times.append(diff(t0, now()) / 1000.0)
+    benchkit.report("gc_collect", times)
+    gc.collect()
+    benchkit.report("heap_live", [0.0], [gc.mem_alloc()])
+    benchkit.report("heap_free", [0.0], [gc.mem_free()])

@@ -5,7 +5,7 @@ import params
 
 arm = kinematics.Arm(params.load("shared_params.json"))
 rnd = benchkit.lcg(42)
-N = 1000
+N = benchkit.cases(1000)
 qs = []
 for _ in range(N):
     qs.append(tuple(arm.lo[i] + (arm.hi[i] - arm.lo[i]) * rnd() for i in range(6)))

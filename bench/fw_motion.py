@@ -11,7 +11,7 @@ import trajectory
 P = params.load("shared_params.json")
 arm = kinematics.Arm(P)
 rnd = benchkit.lcg(42)
-N = 300
+N = benchkit.cases(300)
 
 
 def rand_q(margin):
@@ -33,7 +33,7 @@ benchkit.measure("rigm_solve6", lambda a, q, R, p: rigm.solve(a, R, p, q), rigm_
 # singularity and limit checks; the Jog's command pose is reset before each call
 jog_t = []
 jog_r = []
-for n in range(200):
+for n in range(60 if benchkit.BOARD else 200):      # each case keeps a Jog: fewer on a board
     q = rand_q(0.1)
     for incs, out in (((0.5, 0.0, 0.0, 0.0, 0.0, 0.0), jog_t), ((0.0, 0.0, 0.0, 0.005, 0.0, 0.0), jog_r)):
         j = jog.Jog(arm)
@@ -58,7 +58,8 @@ benchkit.measure("jog_joint", lambda j, q, inc, R, p, dq: j.joint(q, 2, 0.01), j
 q0 = arm.to_internal((16.5, 15.6, 3.8, 36.4, 26.3, -43.9))
 R0, p0 = arm.fk(q0)
 pe = (p0[0] + 77.9, p0[1] - 62.3, p0[2] - 7.0)
-benchkit.measure("line_100mm_plan", trajectory.Line, [(arm, q0, R0, pe)], inner=3, target_us=15000)
+benchkit.measure("line_100mm_plan", trajectory.Line, [(arm, q0, R0, pe)], inner=3, target_us=15000,
+                 nogc=not benchkit.BOARD)
 line = trajectory.Line(arm, q0, R0, pe)
 assert line.ok and line.n == 101, line.reason
 gen = [line.points()]

@@ -65,7 +65,7 @@ def check_build(elf: Path = ELF) -> Path:
         raise QemuError(f"{QEMU} is not installed: run tools/toolchain.sh qemu (or make qemu)")
     if not elf.is_file():
         raise QemuError(f"the qemu build {elf.relative_to(ROOT)} is missing: run `make qemu`")
-    inputs = list(BOARD_DIR.glob("*")) + list(SIM.glob("*.py")) + list((ROOT / "bench").glob("board*.py"))
+    inputs = list(BOARD_DIR.glob("*")) + list(SIM.glob("*.py")) + list((ROOT / "bench").glob("board*.py")) + [ROOT / "bench" / "benchkit.py"]
     if elf == FROZEN_ELF:
         inputs += list(FIRMWARE.glob("*.py"))
     newer = [p.name for p in inputs if p.stat().st_mtime > elf.stat().st_mtime]

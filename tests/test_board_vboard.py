@@ -224,7 +224,9 @@ def test_calibration_tasks_and_pose_persist_across_resets(tmp_path):
             assert _answers(t, "TASK SET keep 5 2 10 0 30 0") == "ok"
             assert _answers(t, "MOVEJ " + " ".join("%g" % v for v in pose)) == "ok"
             time.sleep(0.5)
-            assert max(abs(a - b) for a, b in zip(_idle_q(t), pose)) < 0.05
+            got = _idle_q(t)                  # (l2 settles within its axis tolerance)
+            assert max(abs(a - b) for a, b in zip(got, pose)) < 0.2, got
+            pose = got
             t.send(b"\x03")                   # MicroPython's soft reset: Ctrl-C, Ctrl-D
             t.expect(rb">>> ")
             t.send(b"\x04")
@@ -239,7 +241,8 @@ def test_calibration_tasks_and_pose_persist_across_resets(tmp_path):
 
 
 def _check_kept(t: Term, pose: list[float]) -> None:
-    assert max(abs(a - b) for a, b in zip(_idle_q(t), pose)) < 0.05
+    got = _idle_q(t)
+    assert max(abs(a - b) for a, b in zip(got, pose)) <= 0.001, (got, pose)
     t.send(b"CAL\n")
     cal = t.expect(rb"\[CAL:q3:([^\]]*)\]").group(1).decode().split(",")
     assert [float(x) for x in cal[:4]] == [-90.0, 510.0, 90.0, 2490.0], cal

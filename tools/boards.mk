@@ -22,7 +22,7 @@ JOBS ?= 2
 QEMU_ELF := build/qemu/firmware.elf
 QEMU_FROZEN_ELF := build/qemu-frozen/firmware.elf
 UNIX_F32 := build/unix-f32/micropython
-QEMU_INPUTS := $(wildcard boards/qemu/*) $(wildcard sim/*.py) $(wildcard bench/board*.py)
+QEMU_INPUTS := $(wildcard boards/qemu/*) $(wildcard sim/*.py) $(wildcard bench/board*.py) bench/benchkit.py
 
 # a quiet sub-make: its log goes to build/NAME.log, shown when it fails
 define quiet
