@@ -40,8 +40,8 @@ BOARD_DIR = ROOT / "boards" / "qemu"
 QEMU = "qemu-system-arm"
 
 # The heap: an RP2040's 192 KB for the firmware, plus what the simulated arm (frozen sim/: mock
-# machine module, plant, sim/vboard_boot.py) holds live in the same heap: 6.8 KB measured on
-# ESP32 pins, 7.3 KB on a Pico's (tests/test_qemu_memory.py); a real board has no such share.
+# machine module, plant, sim/vboard_boot.py) holds live in the same heap: 6.7 KB measured on
+# ESP32 pins, 7.1 KB on a Pico's (tests/test_qemu_memory.py); a real board has no such share.
 FIRMWARE_HEAP = 192 * 1024
 SIM_SHARE = 8 * 1024
 DEFAULT_HEAP = FIRMWARE_HEAP + SIM_SHARE

@@ -80,19 +80,19 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 133 KB after boot as .mpy (measured "
-                                       "2026-12-16): imports 116 KB, main.boot() 17 KB")
+@pytest.mark.xfail(strict=True, reason="the firmware holds 131 KB after boot as .mpy (measured "
+                                       "2026-12-16): imports 115 KB, main.boot() 16.5 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="135 KB while jogging as .mpy (measured 2026-12-16)")
+@pytest.mark.xfail(strict=True, reason="133 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="165 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.9 KB a block")
+@pytest.mark.xfail(strict=True, reason="162 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 1.95 KB a block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
@@ -135,7 +135,7 @@ def _soak_ok(res: dict[str, str], cycles: int) -> None:
 
 @pytest.mark.xfail(strict=True, reason="MemoryError: the .mpy firmware does not fit 192 KB (at "
                                        "boot in params.load, or after ~200 cycles with 16 G-code "
-                                       "blocks queued: 165 KB live; 2026-12-16)")
+                                       "blocks queued: 162 KB live; 2026-12-16)")
 def test_soak_of_mixed_commands_without_memory_error():
     """On the board's heap (192 KB + the simulated arm's share), the firmware as .mpy files."""
     _soak_ok(soak(vq.ELF, SOAK_CYCLES), SOAK_CYCLES)
