@@ -61,7 +61,10 @@ def run_script(cmd: list[str], script: Path) -> list[dict]:
                        timeout=1200)
     if r.returncode != 0:
         raise RuntimeError(f"{script.name} failed under {cmd[0]}:\n{r.stdout}{r.stderr}")
-    return parse_rows(r.stdout)
+    rows = parse_rows(r.stdout)
+    if not rows:
+        raise RuntimeError(f"{script.name} printed no BENCH line under {cmd[0]}:\n{r.stdout}{r.stderr}")
+    return rows
 
 
 def run_on_board(port: str, scripts: list[Path]) -> list[dict]:
