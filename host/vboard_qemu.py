@@ -17,12 +17,10 @@ from __future__ import annotations
 import hashlib
 import logging
 import os
-import re
 import select
 import shutil
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path

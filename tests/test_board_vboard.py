@@ -24,8 +24,8 @@ import test_flash
 import test_vboard
 from conftest import ROOT
 from test_flash import run_flash, standin_firmware
-from test_vboard import (Term, _alive, _children, _wait_gone, board, boot_number, board_flash,  # noqa: F401
-                         mpremote, standin_flash)
+from test_vboard import board  # noqa: F401  (the stand-in firmware's board, for the tests below)
+from test_vboard import Term, _children, _wait_gone, boot_number, mpremote
 
 from host import vboard_qemu as vq
 from host.vboard import VBoardProcess, parse_size
@@ -34,8 +34,9 @@ FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
 HEAP = "256K"
 SMOKE = {"test_pyserial_talks_to_the_firmware", "test_ctrl_c_reaches_the_repl_and_mpremote_works",
          "test_resets_restart_main_on_the_same_port", "test_mpremote_right_after_a_reset",
-         "test_flash_a_blank_virtual_board_then_use_it",
-         "test_calibration_tasks_and_pose_persist_across_resets"}
+         "test_flash_a_blank_virtual_board_then_use_it", "test_default_flash_holds_the_firmware",
+         "test_calibration_tasks_and_pose_persist_across_resets",
+         "test_mpremote_mount_lends_the_pc_folder"}
 BOARD_TESTS = {
     test_vboard: ("test_port_is_the_first_line_at_once", "test_pyserial_talks_to_the_firmware",
                   "test_mpremote_right_after_a_reset", "test_heap_option_caps_the_firmware",
