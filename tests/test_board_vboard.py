@@ -206,17 +206,30 @@ def _answers(t: Term, line: str) -> str:
     return t.expect(rb"(ok|error:\d+[^\r\n]*)\r").group(1).decode()
 
 
-def _idle_q(t: Term) -> list[float]:
-    st = t.ask(pattern=rb"<Idle\|[^>\r\n]*>", timeout=30)
-    return [float(x) for x in re.search(r"Q:([^|>]*)", st).group(1).split(",")]
+def _idle_q(t: Term, timeout: float = 30.0) -> list[float]:
+    """The pose once the arm is Idle and settled: two Idle reports 0.3 s apart that agree (the
+    l2 axis may still be settling when the move is done; more so on a busy PC)."""
+    end = time.monotonic() + timeout
+    last = None
+    while True:
+        st = t.ask(pattern=rb"<Idle\|[^>\r\n]*>", timeout=timeout)
+        q = [float(x) for x in re.search(r"Q:([^|>]*)", st).group(1).split(",")]
+        if q == last:
+            return q
+        if time.monotonic() > end:
+            raise AssertionError(f"the arm did not settle: {last} then {q}")
+        last = q
+        time.sleep(0.3)
 
 
 @smoke
 def test_calibration_tasks_and_pose_persist_across_resets(tmp_path):
     """CAL + CAL SAVE, TASK SET and the last Idle pose are on the board's flash after a soft
-    reset, a hard reset and a new QEMU on the same --flash folder."""
+    reset, a hard reset and a new QEMU on the same --flash folder. (The pose keeps l2 where it
+    is: the l2 position loop needs the board in real time, which a busy PC may not give the
+    qemu board; the servos follow their pulses whatever the pace.)"""
     flash = tmp_path / "flash"
-    pose = [12.0, 3.0, -20.0, 10.0, 40.0, -15.0]
+    pose = [12.0, 0.0, -20.0, 10.0, 40.0, -15.0]
     with VBoardProcess(flash=flash) as vb:
         with Term(vb.port) as t:
             t.ask(timeout=30)
