@@ -17,8 +17,10 @@ from conftest import ROOT
 from test_stream import board  # noqa: F401  (the streaming tests' board, with the plant's trace)
 
 FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
+# the smoke set moves servos only: the l2 position loop needs the board in real time, which a
+# busy PC may not give the qemu board (it needs ~3/4 of a core; docs/vboard.md)
 SMOKE = {"test_batch_mode_prints_status_and_answers_exit_status",
-         "test_cli_streams_a_program_then_stops_at_the_first_refused_line"}
+         "test_check_pass_reports_the_unreachable_line_and_nothing_moves"}
 BOARD_TESTS = {
     test_console: ("test_batch_mode_prints_status_and_answers_exit_status",
                    "test_interactive_mode_keys_in_screen_out"),
