@@ -219,14 +219,15 @@ class Jog:
         # singularity: slow down while getting closer, let through what moves away. aux is
         # at q or one step ahead of it: close enough to tell the slow zone; inside it the
         # factors are evaluated at q and after the step (signed, so a step that would jump
-        # across a singularity counts as going into it)
+        # across a singularity counts as going into it). A zero increment only settles the
+        # residual the steps before left: it is not slowed, or a slowed jog never settles
         z = self._zone
         zn = self._zone_n
         c3 = aux[2]
         s5 = aux[11]
         rho = aux[4]
-        if (zn < c3 < z or zn < s5 < z
-                or self._zone_mm_n < rho < self._zone_mm):
+        if (dx or dy or dz or rot) and (zn < c3 < z or zn < s5 < z
+                                        or self._zone_mm_n < rho < self._zone_mm):
             f0 = self._factors(q, None, 0.0)
             name, m0 = self._smallest(f0)
             f1 = self._factors(q, (d0, d1, d2, d3, d4, d5), scale)
@@ -249,6 +250,8 @@ class Jog:
                 if k < 1.0:
                     scale *= k
                     status = SLOWED
+        Rs = Rt
+        ps = pt
         if scale < 1.0:
             d0 *= scale
             d1 *= scale
@@ -256,6 +259,20 @@ class Jog:
             d3 *= scale
             d4 *= scale
             d5 *= scale
+            # the scaled step is a chord of the curved joint path: one Newton step from its
+            # end toward the command moved by the part performed lands on it again
+            Rs, ps = self._on_line(R0, p0, (dx, dy, dz), scale, frame)
+            b = (q[0] + d0, q[1] + d1, q[2] + d2, q[3] + d3, q[4] + d4, q[5] + d5)
+            if self._inside(b):
+                R2, p2, aux2 = rigm.fk_axes(arm, b)
+                dq2 = rigm.newton6(arm, b, R2, aux2, rigm.rot_error_small(Rs, R2), Rs, ps, 0,
+                                   self.sing_eps)[0]
+                d0 += dq2[0]
+                d1 += dq2[1]
+                d2 += dq2[2]
+                d3 += dq2[3]
+                d4 += dq2[4]
+                d5 += dq2[5]
         q0, q1, q2, q3, q4, q5 = q
         qn = (q0 + d0, q1 + d1, q2 + d2, q3 + d3, q4 + d4, q5 + d5)
         if not self._inside(qn):
@@ -266,21 +283,65 @@ class Jog:
                 if s <= 0.0:
                     self._dq = None
                     return q, status, 0.0
-                # the cut step is not the linear part of the command: hold where it lands
+                # the cut step is straight in joint space, so it lands off the commanded
+                # line by its second-order terms: move onto the line, that joint on its bound
+                qn, s = self._land(qn, hit, scale * s, R0, p0, (dx, dy, dz), frame)
                 self.sync(qn)
-                return qn, status, scale * s
-        # advance the command by the part of the increment performed
-        if scale >= 1.0:
-            self._R = Rt
-            self._p = pt
-        else:
-            self._p = (p0[0] + scale * dx, p0[1] + scale * dy, p0[2] + scale * dz)
-            if rot:
-                W = rotation.exp((scale * rx, scale * ry, scale * rz))
-                self._R = rotation.mul(R0, W) if frame == TOOL else rotation.mul(W, R0)
+                return qn, status, s
+        # the command advances by the part of the increment performed
+        self._R = Rs
+        self._p = ps
         self._q = qn
         self._dq = (d0, d1, d2, d3, d4, d5)
         return qn, status, scale
+
+    def _on_line(self, R0, p0, dp, f, frame):
+        # the command (R0, p0) moved by the fraction f of the increment (dp: its translation
+        # in the base frame)
+        inc = self._inc
+        pt = (p0[0] + f * dp[0], p0[1] + f * dp[1], p0[2] + f * dp[2])
+        if inc[3] or inc[4] or inc[5]:
+            W = rotation.exp((f * inc[3], f * inc[4], f * inc[5]))
+            return (rotation.mul(R0, W) if frame == TOOL else rotation.mul(W, R0)), pt
+        return R0, pt
+
+    def _land(self, q, hit, f, R0, p0, dp, frame):
+        # (q, f): the pose of the commanded line at the fraction f of the increment where
+        # joint hit sits exactly on its bound. q: the cut step's end (hit on its bound, off
+        # the line by the step's second-order terms), f its fraction. Newton on q and f
+        # together: the step toward the line's pose at f, plus df times d q / d f (the step
+        # toward the pose at f + 1 less that one), df keeping joint hit on its bound.
+        # A landing that does not settle inside the limits keeps the cut as it is.
+        arm = self.arm
+        eps = self.sing_eps
+        bound = q[hit]
+        qc = q
+        fc = f
+        for _ in range(4):
+            R, p, aux = rigm.fk_axes(arm, qc)
+            Rt, pt = self._on_line(R0, p0, dp, fc, frame)
+            dq = rigm.newton6(arm, qc, R, aux, rigm.rot_error_small(Rt, R), Rt, pt, 0, eps)[0]
+            Rt, pt = self._on_line(R0, p0, dp, fc + 1.0, frame)
+            dv = rigm.newton6(arm, qc, R, aux, rigm.rot_error(Rt, R), Rt, pt, 0, eps)[0]
+            rate = dv[hit] - dq[hit]
+            if not (rate > 1e-12 or rate < -1e-12):
+                return q, f
+            df = (bound - qc[hit] - dq[hit]) / rate
+            big = 0.0
+            out = []
+            for i in range(6):
+                s = dq[i] + df * (dv[i] - dq[i])
+                out.append(qc[i] + s)
+                if abs(s) > big:
+                    big = abs(s)
+            out[hit] = bound
+            qc = tuple(out)
+            fc += df
+            if big < 1e-12:
+                break
+        if not 0.0 < fc <= 1.0 or not self._inside(qc):
+            return q, f
+        return qc, fc
 
     def _inside(self, q):
         l0, l1, l2, l3, l4, l5 = self._lo

@@ -11,7 +11,7 @@ import numpy as np
 import params as fw_params
 import rigm
 from conftest import ROOT
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from host import reference as ref
@@ -87,11 +87,20 @@ def test_rigm_never_leaves_the_limits(q0, x, y, z, rpy, po) -> None:
 
 
 AXES = [(i, s) for i in range(6) for s in (1.0, -1.0)]
+TOL_MM, TOL_RAD = 1e-6, 1e-8     # held and done coordinates after the settling step, limit cuts too
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.filter_too_much])
 @given(q=in_limits(0.3, 4.0), axis=st.sampled_from(AXES), frame=st.sampled_from([jog.BASE, jog.TOOL]),
        steps=st.integers(1, 12))
+# counterexamples hypothesis found. A Z jog cut at the l2 limit: the cut step is straight in
+# joint space and landed 16 um off the line (5 um off the held Y)
+@example(q=(0.0, 18.0, 1.1875, 0.0, 1.0, 0.0), axis=(2, 1.0), frame=jog.BASE, steps=3)
+# into the wrist's slow zone: the slowed step (a scaled chord) lagged 1.3e-4 mm and the
+# settling step was slowed too
+@example(q=(0.0, 0.0, -1.0, 0.0, 0.203125, 0.0), axis=(2, 1.0), frame=jog.BASE, steps=5)
+# steps capped at 2 mm of l2 (9e-3 mm off the line), then cut at the l2 limit
+@example(q=(0.0, 11.0, -1.25, 0.0, 1.0, 0.0), axis=(2, -1.0), frame=jog.BASE, steps=6)
 def test_jog_keeps_the_untouched_coordinates(q, axis, frame, steps) -> None:
     assume(rigm.nearest_singularity(ARM, q)[1] >= 0.2)
     i, sign = axis
@@ -101,14 +110,9 @@ def test_jog_keeps_the_untouched_coordinates(q, axis, frame, steps) -> None:
     T0 = T_of(q)
     qc = q
     done = 0.0
-    tol_p, tol_r = 1e-6, 1e-8
     for _ in range(steps):
         qc, status, scale = J.cartesian(qc, tuple(inc), frame)
         assert ARM.within_limits(qc, 1e-12)
-        if status.startswith("limit:"):
-            # a step cut at a joint limit holds where the cut lands: the part of the
-            # increment done is scale to first order only
-            tol_p, tol_r = 0.01, 2e-4
         if scale == 0.0:
             break
         done += scale
@@ -120,16 +124,16 @@ def test_jog_keeps_the_untouched_coordinates(q, axis, frame, steps) -> None:
         d = np.zeros(3)
         d[i] = sign * 0.5 * done
         want = T0[:3, 3] + (R0 @ d if frame == jog.TOOL else d)
-        assert np.linalg.norm(T[:3, 3] - want) <= tol_p
-        assert ref.rot_angle(R0.T @ T[:3, :3]) <= tol_r
+        assert np.linalg.norm(T[:3, 3] - want) <= TOL_MM
+        assert ref.rot_angle(R0.T @ T[:3, :3]) <= TOL_RAD
     else:
         # rotation about the tool point, the tool point held
-        assert np.linalg.norm(T[:3, 3] - T0[:3, 3]) <= tol_p
+        assert np.linalg.norm(T[:3, 3] - T0[:3, 3]) <= TOL_MM
         w = np.zeros(3)
         w[i - 3] = sign * 0.005 * done
         Rw = ref.rot_x(w[0]) @ ref.rot_y(w[1]) @ ref.rot_z(w[2])      # one axis: order is moot
         want = R0 @ Rw if frame == jog.TOOL else Rw @ R0
-        assert ref.rot_angle(want.T @ T[:3, :3]) <= tol_r
+        assert ref.rot_angle(want.T @ T[:3, :3]) <= TOL_RAD
 
 
 @settings(max_examples=30, deadline=None)
