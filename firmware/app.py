@@ -275,45 +275,66 @@ class App:
         self.rx_head = 0
         self.rx_tail = 0
         self.framer.reset()
-        q = self.estimate()
-        self.motion = None
-        self.queue = []
-        self.job = None
-        self.q_cmd = q
-        self.q_plan = q
+        self.stop_here(None)           # a line still planning is voided, as GRBL's are
         self.scale = 1.0
         self.scale_target = 1.0
         self.set_override(100.0)       # GRBL resets its overrides with the machine
         self.check_mode = False
-        for i in SERVO_JOINTS:
-            s = self.servos.get(self.arm.names[i])
-            if s is not None and s.enabled:
-                s.move(s.angle)
-        if self.axis is not None:
-            self.axis.stop()
         if self.state != ALARM:
             self.state = IDLE
         if self.gcode is not None:
             self.gcode.reset(self)
-        self.jogger.sync(q)
         self.banner()
 
-    # ------------------------------------------------------------------ alarms
-    def raise_alarm(self, code, why=""):
+    def stop_here(self, refuse):
+        """Drop every motion and hold the arm where it is now: the command becomes the
+        estimate, each servo's target its present angle, the l2 axis brakes. A line still
+        planning gets the error line refuse (None: it is voided, as by a soft reset)."""
+        if self.job is not None:
+            self.job = None
+            if refuse is not None:
+                self.bad_lines += 1
+                self.write(refuse)
         self.motion = None
         self.queue = []
-        self.job = None
         q = self.estimate()
         self.q_cmd = q
         self.q_plan = q
+        names = self.arm.names
         for i in SERVO_JOINTS:
-            s = self.servos.get(self.arm.names[i])
+            s = self.servos.get(names[i])
             if s is not None and s.enabled:
-                s.move(s.angle)
+                s.target = s.angle
+        if self.axis is not None:
+            self.axis.stop()
+
+    # ------------------------------------------------------------------ alarms
+    def raise_alarm(self, code, why=""):
+        self.stop_here(P.error_line(P.E_LOCKED, "alarm %d" % code))
         self.state = ALARM
         self.alarm = code
         self.write("ALARM:%d" % code)
         self.write("[MSG:%s%s]" % (P.ALARMS.get(code, "alarm"), (": " + why) if why else ""))
+
+    def fault(self, e):
+        """A firmware bug in one command or one cycle (any Exception; KeyboardInterrupt is
+        none): hold where the arm is, ALARM:14 with the error named, and go on answering.
+        A bug that repeats every cycle is reported once, until the alarm is left."""
+        if self.state == ALARM and self.alarm == P.A_INTERNAL:
+            return
+        try:
+            why = "%s: %s" % (type(e).__name__, e)
+        except Exception:      # an exception whose str() fails
+            why = "exception"
+        try:
+            self.raise_alarm(P.A_INTERNAL, why)
+        except Exception:      # the stop itself failed: at least no motion, and say so
+            self.motion = None
+            self.queue = []
+            self.job = None
+            self.state = ALARM
+            self.alarm = P.A_INTERNAL
+            self.write("ALARM:%d" % P.A_INTERNAL)
 
     def unlock(self):
         if self.state == ALARM:
@@ -335,7 +356,7 @@ class App:
         j = self.arm.limit_violation(q, 1e-6)
         u = self.arm.to_user(q)
         if j >= 0:
-            raise P.ProtocolError(P.E_JOINT_LIMIT, "%s = %.3f is outside [%g, %g]"
+            raise P.ProtocolError(P.E_JOINT_LIMIT, "%s = %.6g is outside [%g, %g]"
                                   % (self.arm.names[j], u[j], self.arm.to_user(self.arm.lo)[j],
                                      self.arm.to_user(self.arm.hi)[j]))
         names = self.arm.names
@@ -383,12 +404,13 @@ class App:
             self.scale = 1.0
             self.scale_target = 1.0
 
-    def start_line(self, R, p, feed_mm_min=None, jog=False):
+    def start_line(self, R, p, feed_mm_min=None, jog=False, then=None):
         """Plan a straight line to (R, p) from the end of the queue, a few points per cycle.
 
         The line is checked whole before anything moves; then it is queued and the line's
-        reply ('ok', or the error naming where the line fails) is sent. jog=True: a GRBL
-        $J= jog (refusals are error 15, the motion is a jog that 0x85 cancels)."""
+        reply ('ok', or the error naming where the line fails) is sent. jog=True: a jog
+        (refusals are error 15, the motion is a jog that 0x85 cancels): a GRBL $J= jog
+        plays the line; a native JOG passes its motion.JogMotion as then, queued instead."""
         self.require_motion_ok()
         d = p[0] * p[0] + p[1] * p[1] + (p[2] - self.arm.L1) * (p[2] - self.arm.L1)
         reach = self.arm.L3 + self.arm.L4 + max(abs(self.arm.lo[1]), abs(self.arm.hi[1]))
@@ -398,10 +420,10 @@ class App:
                                   % ("%.0f" % (d ** 0.5) if d < 1e300 else "far more than 1e150", reach))
         line = trajectory.Line(self.arm, self.q_plan, R, p, defer=True)
         feed = (feed_mm_min or self.feed_mm_min) / 60.0
-        self.job = (line, feed, jog)
+        self.job = (line, feed, jog, then)
 
     def _plan_step(self):
-        line, feed, jog = self.job
+        line, feed, jog, then = self.job
         clock = self.clock_us
         if clock is None:
             done = line.plan(PLAN_POINTS)
@@ -426,6 +448,8 @@ class App:
             code = P.E_SINGULAR if st.startswith(trajectory.SINGULAR) or st.startswith(trajectory.JUMP) else (
                 P.E_JOINT_LIMIT if st.startswith(trajectory.LIMIT) else P.E_UNREACHABLE)
             text = line.reason
+            if jog and st.startswith(trajectory.SINGULAR):
+                text += _HINTS.get(st[len(trajectory.SINGULAR):], "")
         else:
             try:
                 self.check_target(line.q_end)
@@ -438,11 +462,14 @@ class App:
             if self.gcode is not None:
                 self.gcode.sync(self.q_plan)     # the refused target is not the program position
             return
-        # the feed override acts on a run while it plays (App.step scales its time), so it
-        # follows the sender's override bytes at once; a $J= jog is not scaled there
-        s = self.feed_override / 100.0 if jog else self.speed_scale()
-        self.enqueue(motion.LineMotion(line, feed * s, feed * s / 50.0, self.speeds,
-                                       "jog" if jog else "run", self.line_accel_mm_s2), line.q_end)
+        if then is not None:
+            self.enqueue(then, line.q_end)
+        else:
+            # the feed override acts on a run while it plays (App.step scales its time), so
+            # it follows the sender's override bytes at once; a $J= jog is not scaled there
+            s = self.feed_override / 100.0 if jog else self.speed_scale()
+            self.enqueue(motion.LineMotion(line, feed * s, feed * s / 50.0, self.speeds,
+                                           "jog" if jog else "run", self.line_accel_mm_s2), line.q_end)
         if self.gcode is not None and self.gcode.q_seen is None:
             self.gcode.q_seen = self.q_plan      # the G1 target stays the program position
         self.write("ok")
@@ -451,6 +478,12 @@ class App:
     def feed(self, data):
         """Bytes from the serial line. Realtime bytes act at once, mid-line too; the others
         are held (bounded) and framed into lines as soon as no line is pending."""
+        try:
+            self._feed(data)
+        except Exception as e:     # a bug: the arm holds, the loop goes on (see fault)
+            self.fault(e)
+
+    def _feed(self, data):
         rx = self.rx
         n = len(rx)
         for b in data:
@@ -507,9 +540,10 @@ class App:
             self.bad_lines += 1
             self.write(P.error_line(e.code, e.text))
             return
-        except Exception as e:     # a bug must not stop the loop (KeyboardInterrupt is not an Exception)
+        except Exception as e:     # a bug: this line's answer, then the arm holds (see fault)
             self.bad_lines += 1
             self.write(P.error_line(P.E_INTERNAL, "%s: %s" % (type(e).__name__, e)))
+            self.fault(e)
             return
         if result != commands.PENDING:
             self.write("ok")
@@ -544,11 +578,21 @@ class App:
     def fast(self, dt):
         """The axis position loop: called faster than step() (1 kHz by default)."""
         if self.axis is not None:
-            self.axis.update(dt)
+            try:
+                self.axis.update(dt)
+            except Exception as e:     # a bug: the arm holds, the loop goes on (see fault)
+                self.fault(e)
 
     # ------------------------------------------------------------------ the control cycle
     def step(self, dt):
-        """One control cycle of dt seconds: planning slice, motion, outputs, housekeeping."""
+        """One control cycle of dt seconds: planning slice, motion, outputs, housekeeping.
+        An exception in it is a bug: the arm holds where it is and the alarm names it."""
+        try:
+            self._step(dt)
+        except Exception as e:
+            self.fault(e)
+
+    def _step(self, dt):
         if self.estop is not None and self.estop() and self.state != ALARM:
             self.raise_alarm(P.A_ESTOP)
         if self.job is not None:
@@ -684,16 +728,9 @@ class App:
                     ax.move(q[1])
 
     def _stop_here(self, lim, why):
-        self.motion = None
-        self.queue = []
-        q = self.estimate()
-        self.q_cmd = q
-        self.q_plan = q
+        # a servo refused its target (outside its calibrated range: a jog can get there)
+        self.stop_here(P.error_line(P.E_JOINT_LIMIT, why))
         self.lim = lim[len("limit:"):]
-        for i in SERVO_JOINTS:
-            s = self.servos.get(self.arm.names[i])
-            if s is not None and s.enabled:
-                s.target = s.angle
         if self.state in (RUN, JOG, HOLD):
             self.state = IDLE
         self.write("[MSG:motion stopped: %s]" % why)

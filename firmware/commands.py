@@ -14,6 +14,8 @@ import statics
 
 DEG = kinematics.DEG
 PENDING = "pending"
+_HALF_TURN = 180.0 * kinematics.DEG - 1e-9
+_WRENCH_MAX = (1000.0, 100.0)   # TORQUE's force (N) and moment (N.m) on the tool, at most
 
 # JOG axes: (kind, frame, index); kind "cart" indexes (dx, dy, dz, drx, dry, drz)
 _AXES = {
@@ -112,10 +114,39 @@ def _jog_accel(app, spec):
 
 
 def cmd_jog(app, args):
+    """One increment, checked as a $J= jog is: beyond the travel (a joint limit, out of
+    reach, a singularity on the way) it is refused with error 15 and nothing moves."""
     spec, d = _jog_spec(app, args, "JOG")
     amount = d * _unit_scale(spec)
-    app.enqueue(motion.JogMotion(app.jogger, spec, amount, _jog_speed(app, spec), _jog_accel(app, spec)),
-                None)
+    m = motion.JogMotion(app.jogger, spec, amount, _jog_speed(app, spec), _jog_accel(app, spec))
+    q = app.q_plan                      # a jog starts where the queued motion ends
+    if spec[0] == "joint":
+        qe = list(q)
+        qe[spec[1]] += amount
+        qe = tuple(qe)
+        try:
+            app.check_target(qe)
+        except P.ProtocolError as e:
+            raise P.ProtocolError(P.E_TRAVEL, e.text)
+        app.enqueue(m, qe)
+        return None
+    i = spec[2]
+    R, p = app.arm.fk(q)
+    if i < 3:
+        v = [0.0, 0.0, 0.0]
+        v[i] = amount
+        if spec[1] == _jog.TOOL:
+            v = rotation.apply(R, v)
+        p = (p[0] + v[0], p[1] + v[1], p[2] + v[2])
+    else:
+        if not -_HALF_TURN < amount < _HALF_TURN:
+            raise P.ProtocolError(P.E_TRAVEL, "a rotation jog turns less than 180 deg")
+        w = [0.0, 0.0, 0.0]
+        w[i - 3] = amount
+        W = rotation.exp(w)
+        R = rotation.mul(R, W) if spec[1] == _jog.TOOL else rotation.mul(W, R)
+    app.start_line(R, p, jog=True, then=m)
+    return PENDING
 
 
 def cmd_jogv(app, args):
@@ -166,6 +197,10 @@ def cmd_torque(app, args):
     f = P.parse_numbers(args, 0, 6)
     if len(f) not in (0, 3, 6):
         raise P.ProtocolError(P.E_ARG_COUNT, "TORQUE takes no numbers, fx fy fz, or fx fy fz mx my mz")
+    for i in range(len(f)):
+        if not -_WRENCH_MAX[i // 3] <= f[i] <= _WRENCH_MAX[i // 3]:
+            raise P.ProtocolError(P.E_BAD_VALUE, "TORQUE takes forces up to %g N and moments up to %g N.m"
+                                  % _WRENCH_MAX)
     q = app.estimate()
     wrench = None
     if f:

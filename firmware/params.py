@@ -220,6 +220,9 @@ def check_servo_cal(c, where):
     """Cross-check one servo_calibration entry (also used when calibration changes at run time)."""
     if c["angle_a_deg"] == c["angle_b_deg"]:
         raise ParamsError("%s: angle_a_deg and angle_b_deg must differ" % where)
+    for k in ("angle_a_deg", "angle_b_deg"):
+        if not -180.0 <= c[k] <= 180.0:
+            raise ParamsError("%s.%s: must lie in [-180, 180], got %r" % (where, k, c[k]))
     if c["pulse_a_us"] == c["pulse_b_us"]:
         raise ParamsError("%s: pulse_a_us and pulse_b_us must differ" % where)
     if not c["min_pulse_us"] < c["max_pulse_us"]:

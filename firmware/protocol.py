@@ -119,6 +119,7 @@ A_ESTOP = const(10)
 A_STALL = const(11)          # prismatic axis stalled
 A_PARAMS = const(12)         # bad parameter file: outputs stay off
 A_WATCHDOG = const(13)
+A_INTERNAL = const(14)       # a firmware bug in one command or one cycle: the arm holds
 
 ALARMS = {
     A_HARD_LIMIT: "end stop hit",
@@ -129,6 +130,7 @@ ALARMS = {
     A_STALL: "axis stall",
     A_PARAMS: "bad parameters",
     A_WATCHDOG: "watchdog reset",
+    A_INTERNAL: "internal error",
 }
 
 

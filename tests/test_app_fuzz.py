@@ -826,3 +826,123 @@ def test_a_move_beyond_a_servos_calibrated_range_never_raises_out_of_the_loop():
                 assert abs(r.app.servos["q4"].target) <= 10.0 + 1e-6
         finally:
             r.close()
+
+
+# ---------------------------------------------------------------------- extreme numbers (issue 12 item 2)
+# Native commands read numbers as float() does; G-code words have no exponent (GRBL's), so
+# their extremes are spelled out in digits (a line keeps its 127 bytes: 1e308 cannot be sent).
+EXTREME = ["1e38", "-1e38", "3.4028235e38", "-3.4028235e38", "3.4028236e38", "1e39", "1e300", "-1e300",
+           "1e308", "-1e308", "1.7976931348623157e308", "-1.7976931348623157e308", "4.9e-324", "-4.9e-324",
+           "2.2250738585072014e-308", "1e-310", "1.4e-45", "-1.17549435e-38", "-0", "-0.0", "+0", "0e0",
+           "-0e-0", "1e-7"]
+NOT_FINITE = ["inf", "-inf", "+inf", "Infinity", "-Infinity", "INF", "nan", "NaN", "-nan", "+nan", "1e309",
+              "-1e309", "1e999", "-2e308"]
+DIGITS = ["1" + "0" * 38, "-1" + "0" * 38, "340282350000000000000000000000000000000",
+          "-340282360000000000000000000000000000000", "1" + "0" * 60, "-1" + "0" * 60, "0." + "0" * 44 + "14",
+          "-0." + "0" * 60 + "1", "-0", "-.0", "0.", "+0", "99999999", "-99999999"]
+ANY_AXIS = ["X", "Y", "Z", "RX", "RY", "RZ", "TX", "TY", "TZ", "TRX", "TRY", "TRZ", "J1", "J2", "J3", "J4", "J5", "J6"]
+TOOL = (-13.715, 118.023, 54.450, 12.472, -70.543, -101.068)     # the tool pose at START
+
+
+def _q(i):
+    return "%g" % START[i]
+
+
+# each template: the command with its usual numbers; one or more of them become extreme
+NATIVE = [("HOME", []), ("MOVEJ", [_q(i) for i in range(6)]), ("MOVEP", ["%g" % v for v in TOOL]),
+          ("LINE", ["%g" % v for v in TOOL[:3]]), ("LINE", ["%g" % v for v in TOOL]),
+          ("JOG {axis}", ["0.5"]), ("JOGV {axis}", ["1"]), ("IK", ["%g" % v for v in TOOL]),
+          ("FK", [_q(i) for i in range(6)]), ("JAC", [_q(i) for i in range(6)]), ("TORQUE", ["1", "2", "3"]),
+          ("TORQUE", ["1", "2", "3", "0.1", "0.2", "0.3"]), ("SPEED", ["50"]), ("PAYLOAD", ["0.1"]),
+          ("PULSE q3", ["1500"]), ("CAL q3", ["-90", "600", "90", "2400"]), ("CAL q4", ["-90", "500", "90", "2500", "1"]),
+          ("TASK SET x", [_q(i) for i in range(6)])]
+GCODE = [("G0 X{} Y{} Z{} A{} B{} C{}", ["%.3f" % v for v in TOOL]), ("G1 X{} Y{} Z{} F{}", ["%.3f" % v for v in TOOL[:3]] + ["600"]),
+         ("G91 G0 Z{}", ["1"]), ("G20 G0 X{}", ["-0.54"]), ("G4 P{}", ["0.1"]), ("G{}", ["90"]), ("M{}", ["5"]),
+         ("N{} G4 P0", ["10"]), ("S{}", ["100"]), ("T{}", ["1"]), ("G1 F{}", ["100"]),
+         ("$J=G91 X{} F100", ["1"]), ("$J=G91 Y1 F{}", ["100"]), ("$J=G90 X{} Y{} Z{} F200", ["%.3f" % v for v in TOOL[:3]])]
+
+
+@st.composite
+def extreme_line(draw):
+    """(text, refused): a command or G-code block with some of its numbers extreme. A number
+    that is not finite makes the line refused by construction."""
+    if draw(st.booleans()):
+        word, nums = draw(st.sampled_from(NATIVE))
+        word = word.replace("{axis}", draw(st.sampled_from(ANY_AXIS)))
+        pool = EXTREME + NOT_FINITE
+    else:
+        word, nums = draw(st.sampled_from(GCODE))
+        pool = DIGITS + NOT_FINITE
+    nums = list(nums)
+    refused = False
+    if nums:
+        for i in draw(st.lists(st.integers(0, len(nums) - 1), min_size=1, max_size=len(nums), unique=True)):
+            nums[i] = draw(st.sampled_from(pool))
+            refused = refused or nums[i] in NOT_FINITE
+    if "{}" in word:
+        return word.format(*nums), refused
+    return " ".join([word] + nums), refused
+
+
+def assert_no_internal_error(out):
+    bad = [s for s in out if s.startswith("error:%d " % P.E_INTERNAL) or s == "ALARM:%d" % P.A_INTERNAL]
+    assert not bad, out
+
+
+@FUZZ
+@given(st.lists(extreme_line(), min_size=1, max_size=4), cuts, waits)
+def test_extreme_numbers_in_every_command_keep_the_loop_alive(lines, cut, wait):
+    r = boot_at_start("fz_extreme")
+    try:
+        data = b"".join(t.encode() + b"\n" for t, _ in lines)
+        fits = all(len(t) <= P.LINE_MAX for t, _ in lines)      # else error:11, no refused list
+        out, fin, _ = check_stream(r, data, cut, wait, [rf for _, rf in lines] if fits else None)
+        assert_no_internal_error(out)
+        r.send(b"\x85~")
+        r.cycles(200)
+        out = r.cmd("FK 0 0 0 0 0 0", wait=30)
+        assert out[-1] == "ok", out
+        r.send(b"?")
+        assert r.take()[-1].startswith("<")
+    finally:
+        r.close()
+
+
+def test_every_extreme_number_in_every_position_answers_once():
+    """Each template with each extreme number in each position, one line at a time: one final
+    line each, never an internal error."""
+    r = boot_at_start("fz_extreme_all")
+    try:
+        for word, nums in NATIVE + GCODE:
+            pool = (DIGITS if "{}" in word else EXTREME) + NOT_FINITE
+            for i in range(len(nums)):
+                for v in pool:
+                    a = list(nums)
+                    a[i] = v
+                    w = word.replace("{axis}", "X")
+                    line = w.format(*a) if "{}" in w else " ".join([w] + a)
+                    out = r.cmd(line, wait=30)
+                    assert len(finals_of(out)) == 1, (line, out)
+                    assert_no_internal_error(out)
+                    if v in NOT_FINITE:
+                        assert out[-1].startswith("error:"), (line, out)
+                    r.send(b"\x18")
+                    r.cycles(3)
+                    r.take()
+    finally:
+        r.close()
+
+
+def test_a_jog_beyond_the_travel_is_refused_and_nothing_moves():
+    r = boot_at_start("fz_jog_travel")
+    try:
+        for line in ("JOG X 1e308", "JOG J1 1e308", "JOG X 1e300", "JOG J2 1e300", "JOG Z -1e38", "JOG RZ 1e308",
+                     "JOG TX 3.4028235e38", "JOG J2 30", "JOG Z 100", "$J=G91 X1000000 F100"):
+            before = snapshot(r)
+            out = r.cmd(line)
+            assert out == [x for x in out if x.startswith("error:%d " % P.E_TRAVEL)] and len(out) == 1, (line, out)
+            r.cycles(20)
+            assert_not_moved(r, before, why=line)
+            assert r.status()["state"] == "Idle"
+    finally:
+        r.close()

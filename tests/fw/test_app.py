@@ -393,3 +393,92 @@ def test_pulse_calibration_aid():
     assert r.cmd("PULSE l2 1500")[-1].startswith("error:59")
     assert r.cmd("ENABLE") == ["ok"] and r.app.servos["q3"].enabled
     r.close()
+
+
+def _at_30(name):
+    r = Rig(name)
+    r.cmd("MOVEJ 0 0 0 0 30 0")
+    r.wait_idle(10)
+    r.take()
+    return r
+
+
+def test_a_jog_beyond_the_travel_is_refused_as_a_grbl_jog_is():
+    r = _at_30("jog_travel")
+    q = r.app.q_cmd
+    for line in ("JOG X 1e308", "JOG J1 1e308", "JOG X 1e300", "JOG J2 30", "JOG Z 100", "JOG RX 200",
+                 "$J=G91 X1000000 F100"):
+        out = r.cmd(line)
+        assert len(out) == 1 and out[0].startswith("error:15 "), (line, out)
+        r.cycles(5)
+        assert r.app.q_cmd == q and r.app.queue == [] and r.app.motion is None, line
+        assert r.status()["state"] == "Idle"
+    assert r.cmd("JOG X 1") == ["ok"]            # a jog inside the travel still goes
+    r.wait_idle(5)
+    close(r.app.arm.fk(r.app.q_cmd)[1][0] - r.app.arm.fk(q)[1][0], 1.0, 0.02, "dx")
+    r.close()
+
+
+def _boom(*args):
+    raise ZeroDivisionError("injected")
+
+
+def test_an_exception_in_a_cycle_holds_the_arm_and_raises_an_alarm():
+    r = _at_30("fault_cycle")
+    assert r.cmd("MOVEJ 80 0 0 0 30 0") == ["ok"]
+    r.cycles(3)
+    r.app.motion.next = _boom                     # a bug in the playing motion
+    r.cycles(1)
+    out = r.take()
+    assert "ALARM:14" in out, out
+    assert [s for s in out if s.startswith("[MSG:internal error: ZeroDivisionError: injected")], out
+    q = r.app.q_cmd
+    r.cycles(20)                                  # held where it was, no alarm every cycle
+    assert r.app.q_cmd == q and r.app.motion is None and r.take() == []
+    st = r.status()
+    assert st["state"] == "Alarm" and st["A"] == [14.0], st
+    assert r.cmd("MOVEJ 0 0 0 0 30 0")[-1].startswith("error:9 ")
+    assert r.cmd("$X")[-1] == "ok"
+    assert r.cmd("MOVEJ 0 0 0 0 30 0") == ["ok"]
+    r.wait_idle(10)
+    close(r.status()["Q"], [0, 0, 0, 0, 30, 0], 0.05, "Q")
+    r.close()
+
+
+def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
+    r = _at_30("fault_cmd")
+    r.app.arm.fk = _boom
+    out = r.cmd("FK 0 0 0 0 0 0")
+    assert out[0].startswith("error:61 internal error: ZeroDivisionError"), out
+    assert out[1:] == ["ALARM:14", "[MSG:internal error: ZeroDivisionError: injected]"], out
+    del r.app.arm.fk
+    assert r.status()["state"] == "Alarm"
+    r.close()
+
+
+def test_an_exception_in_the_axis_loop_holds_the_arm_too():
+    r = _at_30("fault_axis")
+    r.app.axis.update = _boom
+    r.run(0.1)
+    assert r.app.state == "Alarm" and r.app.alarm == 14
+    assert r.take().count("ALARM:14") == 1
+    r.close()
+
+
+def _interrupt(*args):
+    raise KeyboardInterrupt
+
+
+def test_keyboard_interrupt_goes_through_the_loop():
+    r = _at_30("fault_kbd")
+    r.cmd("MOVEJ 40 0 0 0 30 0")
+    r.cycles(2)
+    r.app.motion.next = _interrupt
+    try:
+        r.cycles(1)
+    except KeyboardInterrupt:
+        pass
+    else:
+        raise AssertionError("KeyboardInterrupt was caught")
+    r.close()
+
