@@ -276,6 +276,8 @@ class App:
         self.rx_tail = 0
         self.framer.reset()
         self.stop_here(None)           # a line still planning is voided, as GRBL's are
+        self.sing = ""
+        self.lim = ""
         self.scale = 1.0
         self.scale_target = 1.0
         self.set_override(100.0)       # GRBL resets its overrides with the machine
@@ -625,6 +627,8 @@ class App:
             return
         if m is None and self.queue:
             m = self.motion = self.queue.pop(0)
+            self.sing = ""              # what stopped the last jog no longer holds
+            self.lim = ""
             if m.kind == "jog":
                 self.jogger.sync(self.q_cmd)
                 self.deadman_at = self.now_ms() + DEADMAN_MS

@@ -41,11 +41,16 @@ def _write(line):
     sys.stdout.write("\r\n")
 
 
-def boot(path=PARAMS, write=_write):
-    """Build the App from the parameter file and the board; None (after saying why) when
-    the parameters are bad: nothing is started, no output is driven."""
+def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=None):
+    """Build the App from the parameter file and the board; (None, None), after saying why,
+    when the parameters are bad: nothing is started, no output is driven.
+
+    p: parameters already decoded (validated here) instead of the file at path; fs:
+    persist's file operations for the flash files (None: the board's own); now_ms: the
+    millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line planning per
+    cycle (None: the board's). The test rig passes its simulated ones."""
     try:
-        p = _params.load(path)
+        p = _params.load(path) if p is None else _params.validate(p)
     except _params.ParamsError as e:
         write("ALARM:12")
         write("[MSG:bad parameters, outputs off: %s]" % e)
@@ -55,22 +60,24 @@ def boot(path=PARAMS, write=_write):
     import board as _board
     import servo as _servo
     b = _board.Board(p)
-    for w in b.warnings:
-        write("[MSG:%s]" % w)
-    cal, problem = _servo.load_calibration(p)
+    cal, problem = _servo.load_calibration(p, fs=fs)
     servos = {}
     for j in p["joints"]:
         if j["type"] == "revolute":
             n = j["name"]
             servos[n] = _servo.from_params(b.servo_pwm[n], p, n, cal[n])
     ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
-    a = _app.App(p, servos, ax, write, ticks_ms, estop=b.estop_pressed, cal_problem=problem,
-                 clock_us=(ticks_us, ticks_diff))
+    a = _app.App(p, servos, ax, write, now_ms, estop=b.estop_pressed, fs=fs, cal_problem=problem,
+                 clock_us=clock_us or (ticks_us, ticks_diff))
+    for w in b.warnings:
+        a.messages.append(w)            # the banner's [MSG:...] lines
     try:
         import gcode
         a.gcode = gcode.Parser(a)
-    except ImportError:
-        pass
+    except Exception as e:
+        # a build without gcode.py has no G-code; a broken one says why at boot
+        if not (isinstance(e, ImportError) and str(e).lower() == "no module named 'gcode'"):
+            a.messages.append("G-code off: %s: %s" % (type(e).__name__, e))
     return a, b
 
 

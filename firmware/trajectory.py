@@ -188,8 +188,7 @@ class Line:
         q = self.q_start
         j = arm.limit_violation(q)
         if j >= 0:
-            yield LIMIT + arm.names[j], 0, self._say("the start is outside the limits of %s"
-                                                     % arm.names[j], 0)
+            yield LIMIT + arm.names[j], 0, self._say("starts outside the limits of %s" % arm.names[j], 0)
             return
         prev2 = None
         for k in range(1, self.n):

@@ -150,7 +150,7 @@ def boot(name, fs_cls=None, l2=5.0):
 
 
 def folder_of(name):
-    return rig_mod.FLASH_ROOT + "/_flash_" + name
+    return rig_mod.folder_of(name)
 
 
 def write_files(name, files):

@@ -75,7 +75,7 @@ def unique(name):
 def boot_at_start(name):
     """A rig booted on the image: restored at START, settled, its start-up lines taken."""
     name = unique(name)
-    folder = rig_mod.FLASH_ROOT + "/_flash_" + name
+    folder = rig_mod.folder_of(name)
     rig_mod.wipe(folder)
     os.mkdir(folder)
     for n, data in _image().items():

@@ -1,21 +1,67 @@
 # rig.py - the firmware application on the simulated board, in simulated time (both interpreters).
 #
-#   r = Rig("movej")                 # fresh flash folder tests/fw/_flash_movej, plant at l2 = 0
+#   r = Rig("movej")                 # a fresh flash folder (a temporary one), plant at l2 = 0
 #   r.cmd("MOVEJ 5 0 0 0 0 0")       # -> ["ok"]
 #   r.run(1.5)                       # 1.5 s: plant, 1 kHz axis loop, 50 Hz control cycle
 #   r.status()                       # the '?' report, parsed: {"state": "Idle", "Q": [...], ...}
-# Files the firmware writes (pose, tasks, calibration) go to the rig's own flash folder.
+#   r.close()                        # the flash folder goes
+# The firmware is built by main.boot, as on a board. Files it writes (pose, tasks,
+# calibration) go to the rig's flash folder under one temporary folder of this process
+# (TMPDIR or /tmp), which cleanup() removes whole: tests/fw/run.py calls it after every
+# test, pass or fail, and it runs at exit as well.
 import os
 
-import app as _app
-import axis as _axis
-import board as _board
+import main
 import params as _params
 import persist
 import plant as _plant
-import servo as _servo
 
-FLASH_ROOT = "tests/fw"
+_root = []            # the temporary folder of this process, once made
+
+
+def root():
+    """This process's temporary folder for flash folders (made on first use)."""
+    if not _root:
+        base = os.getenv("TMPDIR") or "/tmp"
+        # MicroPython has no getpid: a random tag names the folder in both interpreters
+        tag = "".join("%02x" % b for b in os.urandom(6))
+        path = "%s/robotworks_rig_%s" % (base.rstrip("/"), tag)
+        os.mkdir(path)
+        _root.append(path)
+    return _root[0]
+
+
+def folder_of(name):
+    """The flash folder of the rig named name."""
+    return root() + "/" + name
+
+
+def wipe(folder):
+    """Remove a flash folder and its files (nothing when there is none)."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return
+    for n in names:
+        os.remove(folder + "/" + n)
+    os.rmdir(folder)
+
+
+def cleanup():
+    """Remove every flash folder of this process, and the temporary folder itself."""
+    if not _root:
+        return
+    for n in os.listdir(_root[0]):
+        wipe(_root[0] + "/" + n)
+    os.rmdir(_root[0])
+    del _root[:]
+
+
+try:
+    import atexit
+    atexit.register(cleanup)
+except ImportError:   # MicroPython: run.py cleans up after every test
+    pass
 
 
 class DirFS(persist._OS):
@@ -47,19 +93,13 @@ class DirFS(persist._OS):
         return sorted(os.listdir(self.base))
 
 
-def wipe(folder):
-    try:
-        names = os.listdir(folder)
-    except OSError:
-        return
-    for n in names:
-        os.remove(folder + "/" + n)
-    os.rmdir(folder)
-
-
 class Rig:
-    def __init__(self, name, params=None, l2=0.0, keep=False, h=5e-4):
-        self.folder = FLASH_ROOT + "/_flash_" + name
+    def __init__(self, name, params=None, l2=0.0, keep=False, h=5e-4, clock_us=None):
+        """name: the flash folder (keep=True: use what is in it); params: a parameter dict
+        (default shared_params.json); l2: where the plant's carriage starts (mm); h: the
+        plant's integration step (s); clock_us: (ticks_us, ticks_diff) that bounds line
+        planning (default the simulated time, which stands still within a cycle)."""
+        self.folder = folder_of(name)
         if not keep:
             wipe(self.folder)
         try:
@@ -72,33 +112,24 @@ class Rig:
         self.h = h
         self.out = []
         self.t_ms = 0
+        self.clock_us = clock_us or (self.now_us, _diff)
         rate = self.p.get("control", {}).get("axis_rate_hz", 500)
         self.axis_ms = max(1, int(1000 / rate + 0.5))
         self.boot()
 
     def boot(self):
-        """Power-up: a fresh chip and plant, the firmware built as main.py does."""
-        p = self.p
-        self.plant = _plant.Plant(p, "rp2", l2=self.l2, h=self.h)
-        self.board = _board.Board(p, "rp2")
-        cal, problem = _servo.load_calibration(p, fs=self.fs)
-        servos = {}
-        for j in p["joints"]:
-            if j["type"] == "revolute":
-                n = j["name"]
-                servos[n] = _servo.from_params(self.board.servo_pwm[n], p, n, cal[n])
-        ax = _axis.from_params(self.board.motor, self.board.encoder, self.board.endstop, p)
-        self.app = _app.App(p, servos, ax, self.out.append, self.now, estop=self.board.estop_pressed,
-                            fs=self.fs, cal_problem=problem)
-        try:
-            import gcode
-            self.app.gcode = gcode.Parser(self.app)
-        except ImportError:
-            pass
+        """Power-up: a fresh chip and plant, the firmware built by main.boot."""
+        self.plant = _plant.Plant(self.p, "rp2", l2=self.l2, h=self.h)
+        self.app, self.board = main.boot(write=self.out.append, p=self.p, fs=self.fs, now_ms=self.now,
+                                         clock_us=self.clock_us)
+        assert self.app is not None, self.out
         self.app.banner()
 
     def now(self):
         return self.t_ms
+
+    def now_us(self):
+        return self.t_ms * 1000
 
     def tick(self):
         """One axis period (params control.axis_rate_hz, as main.py): the plant, the axis
@@ -160,6 +191,10 @@ class Rig:
 
     def close(self):
         wipe(self.folder)
+
+
+def _diff(a, b):
+    return a - b
 
 
 def parse_status(line):

@@ -1,8 +1,11 @@
 # run.py - run firmware-side test modules under CPython or MicroPython.
 #
-#   micropython tests/fw/run.py [test_module ...]     (MICROPYPATH=firmware:tests/fw)
-#   python3 tests/fw/run.py [test_module ...]          (the same, PYTHONPATH=firmware:tests/fw)
+#   micropython tests/fw/run.py [--impl micropython] [test_module[:test] ...]
+#                                                       (MICROPYPATH=firmware:tests/fw:sim)
+#   python3 tests/fw/run.py [--impl cpython] [test_module ...]   (PYTHONPATH the same)
 # Prints one line per test and closes with "N passed, M failed"; exits 1 on any failure.
+# --impl NAME: the interpreter the caller means to run (sys.implementation.name); any other
+# is a failure (exit 2) before a test runs, so a runner cannot pass by running the wrong one.
 import sys
 
 try:
@@ -14,6 +17,13 @@ except ImportError:
 
 def discover(folder):
     return sorted(n[:-3] for n in _listdir(folder) if n.startswith("test_") and n.endswith(".py"))
+
+
+def _cleanup():
+    # the rig's temporary flash folders go after every test, whether it passed or not
+    rig = sys.modules.get("rig")
+    if rig is not None:
+        rig.cleanup()
 
 
 def run_module(name, only=None):
@@ -38,11 +48,21 @@ def run_module(name, only=None):
             else:
                 import traceback
                 traceback.print_exc()
+        finally:
+            _cleanup()
     return passed, failed
 
 
 def main(argv):
-    names = argv[1:] or discover("tests/fw")
+    args = argv[1:]
+    if args[:1] == ["--impl"]:
+        want = args[1] if len(args) > 1 else ""
+        args = args[2:]
+        got = sys.implementation.name
+        if got != want:
+            print("run.py: asked to run under %r, but this is %r" % (want, got))
+            return 2
+    names = args or discover("tests/fw")
     total_p = 0
     total_f = 0
     for n in names:

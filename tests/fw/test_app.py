@@ -482,3 +482,97 @@ def test_keyboard_interrupt_goes_through_the_loop():
         raise AssertionError("KeyboardInterrupt was caught")
     r.close()
 
+
+def _jogv_into_the_q3_limit(r):
+    r.cmd("MOVEJ 0 0 80 0 30 0")
+    r.wait_idle(10)
+    r.cmd("JOGV J3 30")
+    for _ in range(40):
+        r.cycles(1)
+        if r.app.motion is None:
+            break
+    assert "Lim:q3" in r.app.status(), r.app.status()
+
+
+def test_lim_in_the_status_goes_when_the_arm_moves_on_and_after_a_reset():
+    r = Rig("lim")
+    _jogv_into_the_q3_limit(r)
+    assert r.cmd("MOVEJ 0 0 70 0 30 0") == ["ok"]     # away from the limit
+    r.cycles(2)
+    assert "Lim:" not in r.app.status(), r.app.status()
+    r.wait_idle(5)
+    assert "Lim:" not in r.app.status(), r.app.status()
+    _jogv_into_the_q3_limit(r)
+    r.send(b"\x18")
+    assert "Lim:" not in r.app.status(), r.app.status()
+    r.close()
+
+
+def test_the_rig_flash_is_a_temporary_folder_that_cleanup_removes():
+    import os
+
+    import rig
+    r = Rig("tmp_flash")
+    assert r.folder.startswith((os.getenv("TMPDIR") or "/tmp").rstrip("/") + "/"), r.folder
+    r.cmd("TASK SAVE a")
+    assert "tasks.json" in r.fs.listdir()
+    top = rig.root()
+    rig.cleanup()                                 # what run.py does after every test
+    for path in (r.folder, top):
+        try:
+            os.stat(path)
+            raise AssertionError(path + " is still there")
+        except OSError:
+            pass
+    r2 = Rig("tmp_flash")                         # a new temporary folder for the next rig
+    assert r2.cmd("FK 0 0 0 0 0 0")[-1] == "ok"
+    r2.close()
+
+
+def test_a_broken_gcode_module_is_reported_at_boot_not_hidden():
+    import sys
+    saved = sys.modules.get("gcode")
+    sys.modules["gcode"] = None                   # present, but its import does not give a module
+    try:
+        r = Rig("gcode_broken")
+    finally:
+        if saved is None:
+            del sys.modules["gcode"]
+        else:
+            sys.modules["gcode"] = saved
+    out = r.take()
+    assert [s for s in out if s.startswith("[MSG:G-code off: ")], out
+    assert r.app.gcode is None
+    assert r.cmd("G0 X0")[-1].startswith("error:20 ")
+    r.close()
+
+
+def _cycles_to_plan(clock_us):
+    r = Rig("plan_clock", clock_us=clock_us)
+    r.cmd("MOVEJ 0 0 0 0 30 0")
+    r.wait_idle(10)
+    x, y, z = r.app.arm.fk(r.app.q_cmd)[1]
+    r.take()
+    r.send("LINE %.3f %.3f %.3f\n" % (x + 20.0, y, z))
+    n = 0
+    while not r.out and n < 100:
+        r.cycles(1)
+        n += 1
+    assert r.take() == ["ok"]
+    r.close()
+    return n
+
+
+def test_line_planning_keeps_to_its_time_budget_per_cycle():
+    # a clock that runs 3 ms per reading: two checks fit the 5 ms budget of a cycle, so the
+    # 20 mm line (20 points to check, then its verdict) takes 11 cycles, not the 3 that
+    # PLAN_POINTS = 8 checks per cycle give
+    t = [0]
+
+    def slow_us():
+        t[0] += 3000
+        return t[0]
+
+    fast = _cycles_to_plan(None)
+    slow = _cycles_to_plan((slow_us, lambda a, b: a - b))
+    assert fast == 3 and slow == 11, (fast, slow)

@@ -199,3 +199,12 @@ def test_deferred_planning_gives_the_same_verdict():
         assert rounds >= 1
         assert (later.ok, later.status, later.at_point, later.reason) == \
             (now.ok, now.status, now.at_point, now.reason)
+
+
+def test_a_line_from_outside_the_limits_says_so_in_plain_words():
+    a = arm()
+    q = a.to_internal((0, 0, 0, 0, 95, 0))          # q5 beyond its 90 deg
+    R, p = a.fk(q)
+    line = trajectory.Line(a, q, R, (p[0] + 5.0, p[1], p[2]))
+    assert not line.ok and line.status == "limit:q5", line.status
+    assert line.reason.endswith(": the line starts outside the limits of q5"), line.reason
