@@ -13,11 +13,7 @@
 # update() works on floats and ints it already holds: no lists, dicts or strings per call.
 from ramp import stop_speed
 
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 OFF = "off"          # motor coasting, nothing held
 IDLE = "idle"        # holding the setpoint

@@ -16,11 +16,7 @@ try:
 except ImportError:
     rp2 = None
 
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 SERVO_HZ = const(50)
 OFFSET = const(0x20000000)   # the PIO count starts here: raw values stay small ints on the chip

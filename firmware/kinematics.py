@@ -14,11 +14,7 @@ from math import atan2, cos, pi, sin, sqrt
 
 import rotation
 
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 DEG = pi / 180.0
 _RAD = 180.0 / pi

@@ -4,11 +4,7 @@
 # LINE_MAX bytes of printable ASCII; every line gets zero or more "[...]" data lines and then
 # exactly one "ok" or "error:N <text>". Realtime bytes are picked out of the stream at once,
 # even mid-line, and never buffered. This module holds no state of the arm: app.py does.
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 LINE_MAX = const(127)      # bytes of a line, not counting its terminator
 RX_BUFFER = const(128)     # what a character-counting sender may have in flight (GRBL: 128)

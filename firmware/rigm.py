@@ -21,11 +21,7 @@ from math import atan2, cos, sin, sqrt
 
 import rotation
 
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 CONVERGED = "converged"
 NOT_CONVERGED = "not converged"

@@ -23,11 +23,7 @@
 # ends of the pulse range the lead is cut. raw_pulse() sends exactly what it is given.
 import params as _params
 
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 PERIOD_NS = const(20000000)    # 50 Hz frame
 FREQ_HZ = const(50)
