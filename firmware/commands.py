@@ -2,12 +2,13 @@
 #
 # A handler gets the App and the line's arguments (strings), may send "[...]" data lines
 # with app.write, and returns None for "ok" or raises protocol.ProtocolError (then nothing
-# has moved). A handler that plans in the background (LINE) returns PENDING: the app sends
-# the final line when planning ends. docs/protocol.md lists every command.
+# has moved). A handler whose line is checked over a few cycles first (LINE, TASK LINE, a
+# Cartesian JOG: planner.start_line) returns PENDING: the final line comes when the check
+# ends. docs/protocol.md lists every command.
 import jog as _jog
 import kinematics
 import motion
-import protocol as P
+import protocol as proto
 import rotation
 import servo as _servo
 import statics
@@ -29,21 +30,8 @@ _AXES = {
 
 
 def _pose(args):
-    x, y, z, r, pch, yw = P.parse_numbers(args, 6)
+    x, y, z, r, pch, yw = proto.parse_numbers(args, 6)
     return rotation.rpy_to_R(r * DEG, pch * DEG, yw * DEG), (x, y, z)
-
-
-def _solve(app, R, p):
-    sols = app.arm.ik(R, p, q_near=app.q_plan)
-    if not sols:
-        why = app.arm.why(R, p)
-        code = P.E_JOINT_LIMIT if why.startswith("in reach") else P.E_UNREACHABLE
-        raise P.ProtocolError(code, why)
-    return sols
-
-
-def _joint_axis(spec):
-    return spec[0] == "joint"
 
 
 def _unit_scale(spec):
@@ -55,49 +43,49 @@ def _unit_scale(spec):
 
 def _need_idle(app, what):
     if not app.idle():
-        raise P.ProtocolError(P.E_NOT_IDLE, what + " needs the arm idle")
+        raise proto.ProtocolError(proto.E_NOT_IDLE, what + " needs the arm idle")
 
 
 # ---------------------------------------------------------------------- motion
 def cmd_home(app, args):
-    P.parse_numbers(args, 0)
-    if app.state not in ("Idle", "Alarm") or not app.idle():
-        raise P.ProtocolError(P.E_NOT_IDLE, "HOME needs the arm idle")
+    proto.parse_numbers(args, 0)
+    if app.state not in (proto.IDLE, proto.ALARM) or not app.idle():
+        raise proto.ProtocolError(proto.E_NOT_IDLE, "HOME needs the arm idle")
     app.home()
 
 
 def cmd_movej(app, args):
-    qu = P.parse_numbers(args, 6)
-    app.queue_joint_move(app.arm.to_internal(qu))
+    qu = proto.parse_numbers(args, 6)
+    app.planner.joint_move(app.arm.to_internal(qu))
 
 
 def cmd_movep(app, args):
-    app.require_motion_ok()
+    app.planner.require_motion_ok()
     R, p = _pose(args)
-    app.queue_joint_move(_solve(app, R, p)[0])
+    app.planner.joint_move(app.planner.solve(R, p)[0])
 
 
 def cmd_line(app, args):
-    vals = P.parse_numbers(args, 3, 6)
+    vals = proto.parse_numbers(args, 3, 6)
     if len(vals) == 6:
         R = rotation.rpy_to_R(vals[3] * DEG, vals[4] * DEG, vals[5] * DEG)
     elif len(vals) == 3:
         R = app.arm.fk(app.q_plan)[0]          # keep the orientation
     else:
-        raise P.ProtocolError(P.E_ARG_COUNT, "LINE takes x y z or x y z roll pitch yaw")
-    app.start_line(R, (vals[0], vals[1], vals[2]))
+        raise proto.ProtocolError(proto.E_ARG_COUNT, "LINE takes x y z or x y z roll pitch yaw")
+    app.planner.start_line(R, (vals[0], vals[1], vals[2]))
     return PENDING
 
 
 def _jog_spec(app, args, what):
     if len(args) != 2:
-        raise P.ProtocolError(P.E_ARG_COUNT, "%s axis value (axis X Y Z RX RY RZ, TX..TRZ, J1..J6)" % what)
+        raise proto.ProtocolError(proto.E_ARG_COUNT, "%s axis value (axis X Y Z RX RY RZ, TX..TRZ, J1..J6)" % what)
     spec = _AXES.get(args[0].upper())
     if spec is None:
-        raise P.ProtocolError(P.E_BAD_VALUE, "unknown jog axis %r (X Y Z RX RY RZ, TX TY TZ TRX TRY TRZ, J1..J6)"
-                              % args[0])
-    app.require_motion_ok()
-    return spec, P.parse_number(args[1])
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "unknown jog axis %r (X Y Z RX RY RZ, TX TY TZ TRX TRY TRZ,"
+                                  " J1..J6)" % args[0])
+    app.planner.require_motion_ok()
+    return spec, proto.parse_number(args[1])
 
 
 def _linear(spec):
@@ -125,10 +113,10 @@ def cmd_jog(app, args):
         qe[spec[1]] += amount
         qe = tuple(qe)
         try:
-            app.check_target(qe)
-        except P.ProtocolError as e:
-            raise P.ProtocolError(P.E_TRAVEL, e.text)
-        app.enqueue(m, qe)
+            app.planner.check_target(qe)
+        except proto.ProtocolError as e:
+            raise proto.ProtocolError(proto.E_TRAVEL, e.text)
+        app.planner.enqueue(m, qe)
         return None
     i = spec[2]
     R, p = app.arm.fk(q)
@@ -140,82 +128,83 @@ def cmd_jog(app, args):
         p = (p[0] + v[0], p[1] + v[1], p[2] + v[2])
     else:
         if not -_HALF_TURN < amount < _HALF_TURN:
-            raise P.ProtocolError(P.E_TRAVEL, "a rotation jog turns less than 180 deg")
+            raise proto.ProtocolError(proto.E_TRAVEL, "a rotation jog turns less than 180 deg")
         w = [0.0, 0.0, 0.0]
         w[i - 3] = amount
         W = rotation.exp(w)
         R = rotation.mul(R, W) if spec[1] == _jog.TOOL else rotation.mul(W, R)
-    app.start_line(R, p, jog=True, then=m)
+    app.planner.start_line(R, p, jog=True, then=m)
     return PENDING
 
 
 def cmd_jogv(app, args):
     spec, v = _jog_spec(app, args, "JOGV")
     if app.motion is not None and app.motion.kind != "jog" or any(m.kind != "jog" for m in app.queue):
-        raise P.ProtocolError(P.E_NOT_IDLE, "a move is running; continuous jogs start when it ends")
+        raise proto.ProtocolError(proto.E_NOT_IDLE, "a move is running; continuous jogs start when it ends")
     vi = v * _unit_scale(spec)
     cap = _jog_speed(app, spec) * 100.0 / max(app.speed_pct, 1.0) * 3.0
     if abs(vi) > cap:
-        raise P.ProtocolError(P.E_BAD_VALUE, "jog velocity %.4g is over the limit %.4g" % (v, cap / _unit_scale(spec)))
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "jog velocity %.4g is over the limit %.4g"
+                                  % (v, cap / _unit_scale(spec)))
     m = app.motion
     if m is not None and m.kind == "jog" and m.amount is None and m.axis == spec and not m.stopping:
         m.set_velocity(vi)
     else:
         if m is not None and m.kind == "jog":
             m.stop(soft=True)      # another axis: this one ramps down, then the new one up
-        app.enqueue(motion.JogMotion(app.jogger, spec, None, vi, _jog_accel(app, spec)), None)
-    app.deadman_at = app.now_ms() + 500
+        app.planner.enqueue(motion.JogMotion(app.jogger, spec, None, vi, _jog_accel(app, spec)), None)
+    app.deadman_at = app.now_ms() + motion.DEADMAN_MS
 
 
 # ---------------------------------------------------------------------- queries
 def cmd_ik(app, args):
     R, p = _pose(args)
-    for q in _solve(app, R, p):
-        app.write("[IK:%s]" % P.fmt3(app.arm.to_user(q)))
+    for q in app.planner.solve(R, p):
+        app.write("[IK:%s]" % proto.fmt3(app.arm.to_user(q)))
 
 
 def cmd_fk(app, args):
-    q = app.arm.to_internal(P.parse_numbers(args, 6))
+    q = app.arm.to_internal(proto.parse_numbers(args, 6))
     R, p = app.arm.fk(q)
     rpy = rotation.R_to_rpy(R)
-    app.write("[FK:%s]" % P.fmt3((p[0], p[1], p[2], rpy[0] / DEG, rpy[1] / DEG, rpy[2] / DEG)))
+    app.write("[FK:%s]" % proto.fmt3((p[0], p[1], p[2], rpy[0] / DEG, rpy[1] / DEG, rpy[2] / DEG)))
 
 
 def cmd_jac(app, args):
     if args:
-        q = app.arm.to_internal(P.parse_numbers(args, 6))
+        q = app.arm.to_internal(proto.parse_numbers(args, 6))
     else:
         q = app.estimate()
     J = app.arm.jacobian(q)
     for row in J:
-        app.write("[JAC:%s]" % P.fmt3(row))
-    app.write("[DET:%s]" % P.fmt3((kinematics.det6(J), app.arm.det_closed(q))))
+        app.write("[JAC:%s]" % proto.fmt3(row))
+    app.write("[DET:%s]" % proto.fmt3((kinematics.det6(J), app.arm.det_closed(q))))
     app.write("[SING:%s]" % (",".join(app.arm.singularities(q)) or "none"))
 
 
 def cmd_torque(app, args):
-    f = P.parse_numbers(args, 0, 6)
+    f = proto.parse_numbers(args, 0, 6)
     if len(f) not in (0, 3, 6):
-        raise P.ProtocolError(P.E_ARG_COUNT, "TORQUE takes no numbers, fx fy fz, or fx fy fz mx my mz")
+        raise proto.ProtocolError(proto.E_ARG_COUNT, "TORQUE takes no numbers, fx fy fz, or fx fy fz mx my mz")
     for i in range(len(f)):
         if not -_WRENCH_MAX[i // 3] <= f[i] <= _WRENCH_MAX[i // 3]:
-            raise P.ProtocolError(P.E_BAD_VALUE, "TORQUE takes forces up to %g N and moments up to %g N.m"
-                                  % _WRENCH_MAX)
+            raise proto.ProtocolError(proto.E_BAD_VALUE, "TORQUE takes forces up to %g N and moments up to %g N.m"
+                                      % _WRENCH_MAX)
     q = app.estimate()
     wrench = None
     if f:
         wrench = tuple(f) + (0.0,) * (6 - len(f))
     tau = app.statics.torques(q, app.payload_kg, wrench)
-    app.write("[TORQUE:%s]" % P.fmt3(statics.to_kgfcm(tau)))
-    app.write("[TORQUE_NM:%s]" % P.fmt3(tau))
+    app.write("[TORQUE:%s]" % proto.fmt3(statics.to_kgfcm(tau)))
+    app.write("[TORQUE_NM:%s]" % proto.fmt3(tau))
     m = app.statics.margins(tau)
     app.write("[MARGIN:%s]" % ",".join("-" if v is None else ("%.3f" % v) for v in m))
 
 
 def cmd_speed(app, args):
-    (v,) = P.parse_numbers(args, 1)
+    (v,) = proto.parse_numbers(args, 1)
     if not 1.0 <= v <= 100.0:
-        raise P.ProtocolError(P.E_BAD_VALUE, "SPEED is a percentage from 1 to 100")
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "SPEED is a percentage from 1 to 100")
     app.speed_pct = v
 
 
@@ -223,30 +212,27 @@ def cmd_payload(app, args):
     if not args:
         app.write("[PAYLOAD:%.4f]" % app.payload_kg)
         return
-    (v,) = P.parse_numbers(args, 1)
+    (v,) = proto.parse_numbers(args, 1)
     if not 0.0 <= v <= 2.0:
-        raise P.ProtocolError(P.E_BAD_VALUE, "PAYLOAD is a mass from 0 to 2 kg")
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "PAYLOAD is a mass from 0 to 2 kg")
     app.payload_kg = v
 
 
 def cmd_servo(app, args):
-    P.parse_numbers(args, 0)
+    proto.parse_numbers(args, 0)
     names = app.arm.names
     parts = []
-    for i in (0, 2, 3, 4, 5):
-        s = app.servos.get(names[i])
-        if s is not None:
-            parts.append("%s=%.1f%s" % (names[i], s.sent_us() if s.enabled else 0.0,
-                                        "" if s.enabled else "(off)"))
+    for i, s in app.joint_servos:
+        parts.append("%s=%.1f%s" % (names[i], s.sent_us() if s.enabled else 0.0, "" if s.enabled else "(off)"))
     app.write("[SERVO:%s]" % ",".join(parts))
     ax = app.axis
     if ax is not None:
         app.write("[ENC:%d]" % ax.encoder.count())
-        app.write("[AXIS:%s,%s]" % (P.fmt3((ax.position, ax.setpoint, ax.position - ax.setpoint)), ax.state))
+        app.write("[AXIS:%s,%s]" % (proto.fmt3((ax.position, ax.setpoint, ax.position - ax.setpoint)), ax.state))
 
 
 def cmd_release(app, args):
-    P.parse_numbers(args, 0)
+    proto.parse_numbers(args, 0)
     _need_idle(app, "RELEASE")
     for s in app.servos.values():
         s.release()
@@ -255,19 +241,18 @@ def cmd_release(app, args):
 
 
 def cmd_enable(app, args):
-    P.parse_numbers(args, 0)
+    proto.parse_numbers(args, 0)
     _need_idle(app, "ENABLE")
     qu = app.arm.to_user(app.q_cmd)
-    for i in (0, 2, 3, 4, 5):
-        s = app.servos.get(app.arm.names[i])
-        if s is not None and not s.enabled:
+    for i, s in app.joint_servos:
+        if not s.enabled:
             s.enable(qu[i])
     if app.axis is not None:
         app.axis.enable()
 
 
 def cmd_unlock(app, args):
-    P.parse_numbers(args, 0)
+    proto.parse_numbers(args, 0)
     app.unlock()
 
 
@@ -276,21 +261,22 @@ def cmd_cal(app, args):
     if not args:
         for name in sorted(app.servos):
             c = app.servos[name].cal
-            app.write("[CAL:%s:%s]" % (name, P.fmt3([c[k] for k in _servo._CAL_KEYS])))
+            app.write("[CAL:%s:%s]" % (name, proto.fmt3([c[k] for k in _servo._CAL_KEYS])))
         return
     sub = args[0].upper()
     if sub == "SAVE":
-        P.parse_numbers(args[1:], 0)
+        proto.parse_numbers(args[1:], 0)
         try:
             _servo.save_calibration(app.servos, fs=app.fs)
         except OSError as e:
-            raise P.ProtocolError(P.E_FLASH, str(e))
+            raise proto.ProtocolError(proto.E_FLASH, str(e))
         return
     name = args[0].lower()
     s = app.servos.get(name)
     if s is None:
-        raise P.ProtocolError(P.E_BAD_VALUE, "CAL SAVE, or CAL joint angle_a pulse_a angle_b pulse_b [zero] (joint q1 q3..q6)")
-    v = P.parse_numbers(args[1:], 4, 5)
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "CAL SAVE, or CAL joint angle_a pulse_a angle_b pulse_b [zero]"
+                                  " (joint q1 q3..q6)")
+    v = proto.parse_numbers(args[1:], 4, 5)
     _need_idle(app, "CAL")
     cal = dict(s.cal)
     cal["angle_a_deg"], cal["pulse_a_us"], cal["angle_b_deg"], cal["pulse_b_us"] = v[0], v[1], v[2], v[3]
@@ -299,98 +285,106 @@ def cmd_cal(app, args):
     try:
         s.set_calibration(cal)
     except ValueError as e:
-        raise P.ProtocolError(P.E_BAD_VALUE, str(e))
+        raise proto.ProtocolError(proto.E_BAD_VALUE, str(e))
 
 
 def cmd_pulse(app, args):
     """Calibration aid: a raw pulse (us) to one servo, no mapping; ENABLE resumes mapping."""
     if len(args) != 2:
-        raise P.ProtocolError(P.E_ARG_COUNT, "PULSE joint microseconds (joint q1 q3..q6)")
+        raise proto.ProtocolError(proto.E_ARG_COUNT, "PULSE joint microseconds (joint q1 q3..q6)")
     s = app.servos.get(args[0].lower())
     if s is None:
-        raise P.ProtocolError(P.E_BAD_VALUE, "no servo joint %r (q1 q3 q4 q5 q6)" % args[0])
-    us = P.parse_number(args[1])
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "no servo joint %r (q1 q3 q4 q5 q6)" % args[0])
+    us = proto.parse_number(args[1])
     _need_idle(app, "PULSE")
     try:
         s.raw_pulse(us)
     except ValueError as e:
-        raise P.ProtocolError(P.E_BAD_VALUE, str(e))
+        raise proto.ProtocolError(proto.E_BAD_VALUE, str(e))
     app.write("[PULSE:%s=%.1f,reads %.2f deg]" % (args[0].lower(), us, s.angle))
 
 
 # ---------------------------------------------------------------------- tasks
-def cmd_task(app, args):
-    if not args:
-        raise P.ProtocolError(P.E_ARG_COUNT, "TASK SAVE|SET|LIST|GO|LINE|DEL ...")
-    sub = args[0].upper()
-    rest = args[1:]
-    if sub == "LIST":
-        if rest:
-            raise P.ProtocolError(P.E_ARG_COUNT, "TASK LIST takes no arguments")
-        for n in app.tasks.names():
-            app.write("[TASK:%s:%s]" % (n, P.fmt3(app.tasks.get(n))))
-        return None
-    if sub == "SET":
-        # a task typed or imported (host `tasks import`): checked as a target, nothing moves
-        if len(rest) != 7:
-            raise P.ProtocolError(P.E_ARG_COUNT, "TASK SET name q1 l2 q3 q4 q5 q6")
-        vals = P.parse_numbers(rest[1:], 6)
-        app.check_target(app.arm.to_internal(vals))
-        try:
-            app.tasks.save(rest[0], tuple(vals))
-        except ValueError as e:
-            raise P.ProtocolError(P.E_BAD_VALUE, str(e))
-        except OSError as e:
-            raise P.ProtocolError(P.E_FLASH, str(e))
-        return None
-    if sub in ("SAVE", "GO", "DEL"):
-        if len(rest) != 1:
-            raise P.ProtocolError(P.E_ARG_COUNT, "TASK %s name" % sub)
-        name = rest[0]
-        if sub == "SAVE":
-            _need_idle(app, "TASK SAVE")
-            try:
-                app.tasks.save(name, app.arm.to_user(app.estimate()))
-            except ValueError as e:
-                raise P.ProtocolError(P.E_BAD_VALUE, str(e))
-            except OSError as e:
-                raise P.ProtocolError(P.E_FLASH, str(e))
-            return None
-        if sub == "DEL":
-            try:
-                found = app.tasks.delete(name)
-            except OSError as e:
-                raise P.ProtocolError(P.E_FLASH, str(e))
-            if not found:
-                raise P.ProtocolError(P.E_NOT_FOUND, "no task %r" % name)
-            return None
-        q = _task_q(app, name)
-        app.queue_joint_move(q)
-        return None
-    if sub == "LINE":
-        if len(rest) != 2:
-            raise P.ProtocolError(P.E_ARG_COUNT, "TASK LINE from to")
-        qa = _task_q(app, rest[0])
-        qb = _task_q(app, rest[1])
-        # to the first task by a joint move, then the straight line to the second
-        app.require_motion_ok()
-        app.check_target(qb)
-        app.queue_joint_move(qa)
-        R, p = app.arm.fk(qb)
-        app.start_line(R, p)
-        return PENDING
-    raise P.ProtocolError(P.E_BAD_VALUE, "TASK SAVE|SET|LIST|GO|LINE|DEL, not %r" % args[0])
+def _task_store(app, name, q):
+    # save a task (user units) on flash: a bad name or a full list is 59, a flash error 58
+    try:
+        app.tasks.save(name, q)
+    except ValueError as e:
+        raise proto.ProtocolError(proto.E_BAD_VALUE, str(e))
+    except OSError as e:
+        raise proto.ProtocolError(proto.E_FLASH, str(e))
 
 
 def _task_q(app, name):
     q = app.tasks.get(name)
     if q is None:
-        raise P.ProtocolError(P.E_NOT_FOUND, "no task %r" % name)
+        raise proto.ProtocolError(proto.E_NOT_FOUND, "no task %r" % name)
     return app.arm.to_internal(q)
 
 
+def _task_list(app, rest):
+    for n in app.tasks.names():
+        app.write("[TASK:%s:%s]" % (n, proto.fmt3(app.tasks.get(n))))
+
+
+def _task_set(app, rest):
+    # a task typed or imported (host `tasks import`): checked as a target, nothing moves
+    vals = proto.parse_numbers(rest[1:], 6)
+    app.planner.check_target(app.arm.to_internal(vals))
+    _task_store(app, rest[0], tuple(vals))
+
+
+def _task_save(app, rest):
+    _need_idle(app, "TASK SAVE")
+    _task_store(app, rest[0], app.arm.to_user(app.estimate()))
+
+
+def _task_del(app, rest):
+    try:
+        found = app.tasks.delete(rest[0])
+    except OSError as e:
+        raise proto.ProtocolError(proto.E_FLASH, str(e))
+    if not found:
+        raise proto.ProtocolError(proto.E_NOT_FOUND, "no task %r" % rest[0])
+
+
+def _task_go(app, rest):
+    app.planner.joint_move(_task_q(app, rest[0]))
+
+
+def _task_line(app, rest):
+    # to the first task by a joint move, then the straight line to the second
+    qa = _task_q(app, rest[0])
+    qb = _task_q(app, rest[1])
+    app.planner.require_motion_ok()
+    app.planner.check_target(qb)
+    app.planner.joint_move(qa)
+    R, p = app.arm.fk(qb)
+    app.planner.start_line(R, p)
+    return PENDING
+
+
+# TASK sub-command -> (handler, the words after it, usage)
+_TASK = {"LIST": (_task_list, 0, "TASK LIST takes no arguments"),
+         "SET": (_task_set, 7, "TASK SET name q1 l2 q3 q4 q5 q6"),
+         "SAVE": (_task_save, 1, "TASK SAVE name"), "GO": (_task_go, 1, "TASK GO name"),
+         "DEL": (_task_del, 1, "TASK DEL name"), "LINE": (_task_line, 2, "TASK LINE from to")}
+
+
+def cmd_task(app, args):
+    if not args:
+        raise proto.ProtocolError(proto.E_ARG_COUNT, "TASK SAVE|SET|LIST|GO|LINE|DEL ...")
+    entry = _TASK.get(args[0].upper())
+    if entry is None:
+        raise proto.ProtocolError(proto.E_BAD_VALUE, "TASK SAVE|SET|LIST|GO|LINE|DEL, not %r" % args[0])
+    handler, n, usage = entry
+    if len(args) - 1 != n:
+        raise proto.ProtocolError(proto.E_ARG_COUNT, usage)
+    return handler(app, args[1:])
+
+
 def cmd_help(app, args):
-    P.parse_numbers(args, 0)
+    proto.parse_numbers(args, 0)
     for word in sorted(COMMANDS):
         app.write("[HELP:%s %s]" % (word, COMMANDS[word][1]))
     app.write("[HELP:realtime ? status, ! hold, ~ resume, 0x85 jog cancel, 0x18 reset]")
@@ -425,5 +419,5 @@ def dispatch(app, words):
     """Run one native command line (already split into words); None/PENDING or raise."""
     entry = COMMANDS.get(words[0].upper())
     if entry is None:
-        raise P.ProtocolError(P.E_UNKNOWN_COMMAND, "%r (HELP lists the commands)" % words[0])
+        raise proto.ProtocolError(proto.E_UNKNOWN_COMMAND, "%r (HELP lists the commands)" % words[0])
     return entry[0](app, words[1:])

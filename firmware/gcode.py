@@ -6,10 +6,12 @@
 # Modal G90/G91, G20/G21; comments ( ) and ;, N line numbers; M0 pause, M2/M30 program end;
 # M3/M4/M5, M7/M8/M9, S and T are accepted and only tracked (no spindle, no coolant).
 # Errors use protocol.py's table (GRBL's numbers). docs/protocol.md, "GRBL senders".
+import commands
 import kinematics
 import motion
-import protocol as P
+import protocol as proto
 import rotation
+import planner
 
 DEG = kinematics.DEG
 MM_PER_INCH = 25.4
@@ -49,21 +51,21 @@ def words(block):
     while i < n:
         c = block[i]
         if not "A" <= c <= "Z":
-            raise P.ProtocolError(P.E_EXPECTED_LETTER, "%r is not a word letter" % c)
+            raise proto.ProtocolError(proto.E_EXPECTED_LETTER, "%r is not a word letter" % c)
         j = i + 1
         while j < n and (block[j] in "0123456789.+-"):
             j += 1
         tok = block[i + 1:j]
         if not tok:
-            raise P.ProtocolError(P.E_BAD_NUMBER, "word %s has no value" % c)
-        out.append((c, P.parse_number(tok)))
+            raise proto.ProtocolError(proto.E_BAD_NUMBER, "word %s has no value" % c)
+        out.append((c, proto.parse_number(tok)))
         i = j
     return out
 
 
 def _int(v, what):
     if v != int(v):
-        raise P.ProtocolError(P.E_NOT_INTEGER, "%s%g must be an integer" % (what, v))
+        raise proto.ProtocolError(proto.E_NOT_INTEGER, "%s%g must be an integer" % (what, v))
     return int(v)
 
 
@@ -76,87 +78,84 @@ class Block:
         self.axes = {}            # X..C -> value as written
 
 
+# G codes (times 10: G91.1 is 911) -> their modal group, or why they are refused
+_NO_ARCS = "%s: no arcs or probing on this arm"
+_ONLY_G54 = "%s: only G54 (machine = work coordinates)"
+_NOT_HERE = "%s is not supported"
+_G = {0: _MOTION, 10: _MOTION, 800: _MOTION, 170: _PLANE, 180: _PLANE, 190: _PLANE, 900: _DIST, 910: _DIST,
+      911: _ARC, 940: _FEEDMODE, 200: _UNITS, 210: _UNITS, 400: _CUTTER, 490: _TLO, 540: _COORD, 610: _PATH,
+      40: _NON_MODAL, 530: _NON_MODAL,
+      20: _NO_ARCS, 30: _NO_ARCS, 380: _NO_ARCS, 50: _NO_ARCS, 930: "%s inverse time feed is not supported",
+      550: _ONLY_G54, 560: _ONLY_G54, 570: _ONLY_G54, 580: _ONLY_G54, 590: _ONLY_G54,
+      100: _NOT_HERE, 280: _NOT_HERE, 300: _NOT_HERE, 920: _NOT_HERE, 430: _NOT_HERE,
+      281: "%s", 301: "%s", 921: "%s", 431: "%s", 382: "%s", 383: "%s", 384: "%s", 385: "%s"}
+# M codes -> their modal group
+_M = {0: _FLOW, 1: _FLOW, 2: _FLOW, 30: _FLOW, 3: _SPINDLE, 4: _SPINDLE, 5: _SPINDLE,
+      7: _COOLANT, 8: _COOLANT, 9: _COOLANT}
+
+
+def _word_g(b, letter, v):
+    code = int(round(v * 10)) if -10000.0 < v < 10000.0 else -10   # -10: no such code
+    grp = _G.get(code)
+    if grp is None:
+        raise proto.ProtocolError(proto.E_NOT_INTEGER if code % 10 else proto.E_UNSUPPORTED, "G%g" % v)
+    if not isinstance(grp, int):
+        raise proto.ProtocolError(proto.E_UNSUPPORTED, grp % ("G%g" % v))
+    if grp in b.groups:
+        raise proto.ProtocolError(proto.E_MODAL, "G%g with G%g" % (v, b.groups[grp]))
+    b.groups[grp] = code // 10 if code != 911 else 91.1
+
+
+def _word_m(b, letter, v):
+    m = _int(v, "M")
+    grp = _M.get(m)
+    if grp is None:
+        raise proto.ProtocolError(proto.E_UNSUPPORTED, "M%d is not supported" % m)
+    if grp in b.groups:
+        raise proto.ProtocolError(proto.E_MODAL, "M%d with M%d" % (m, b.groups[grp]))
+    b.groups[grp] = m
+
+
+def _word_axis(b, letter, v):
+    if letter in b.axes:
+        raise proto.ProtocolError(proto.E_REPEATED_WORD, letter)
+    b.axes[letter] = v
+
+
+def _word_value(b, letter, v):
+    if letter in b.values:
+        raise proto.ProtocolError(proto.E_REPEATED_WORD, letter)
+    if v < 0:
+        raise proto.ProtocolError(proto.E_NEGATIVE, "%s%g" % (letter, v))
+    if letter == "N" and v > 10000000:
+        raise proto.ProtocolError(proto.E_BAD_LINE_NUMBER, "N%g" % v)
+    if letter == "T" and v > 255:
+        raise proto.ProtocolError(proto.E_UNSUPPORTED, "T%g" % v)
+    b.values[letter] = v
+
+
+# word letter -> what it does to the block; any other letter (I J K R L Q D H ...: arcs,
+# canned cycles, offsets) is refused
+_WORDS = {"G": _word_g, "M": _word_m, "X": _word_axis, "Y": _word_axis, "Z": _word_axis, "A": _word_axis,
+          "B": _word_axis, "C": _word_axis, "F": _word_value, "N": _word_value, "P": _word_value,
+          "S": _word_value, "T": _word_value}
+
+
 def parse_block(text, jog=False):
     """Parse a stripped block into a Block, checking words as GRBL's parser step 2 does."""
     b = Block()
     for letter, v in words(text):
-        if letter == "G":
-            code = int(round(v * 10))
-            if code % 10 and code not in (911,):
-                raise P.ProtocolError(P.E_NOT_INTEGER if code not in (281, 301, 921, 431, 382, 383, 384, 385)
-                                      else P.E_UNSUPPORTED, "G%g" % v)
-            g = code // 10 if code != 911 else 91.1
-            if g in (0, 1, 80):
-                grp = _MOTION
-            elif g in (2, 3, 38, 5):
-                raise P.ProtocolError(P.E_UNSUPPORTED, "G%g: no arcs or probing on this arm" % v)
-            elif g in (17, 18, 19):
-                grp = _PLANE
-            elif g in (90, 91):
-                grp = _DIST
-            elif g == 91.1:
-                grp = _ARC
-            elif g == 94:
-                grp = _FEEDMODE
-            elif g == 93:
-                raise P.ProtocolError(P.E_UNSUPPORTED, "G93 inverse time feed is not supported")
-            elif g in (20, 21):
-                grp = _UNITS
-            elif g == 40:
-                grp = _CUTTER
-            elif g == 49:
-                grp = _TLO
-            elif g == 54:
-                grp = _COORD
-            elif g in (55, 56, 57, 58, 59):
-                raise P.ProtocolError(P.E_UNSUPPORTED, "G%d: only G54 (machine = work coordinates)" % g)
-            elif g == 61:
-                grp = _PATH
-            elif g in (4, 53):
-                grp = _NON_MODAL
-            elif g in (10, 28, 30, 92, 43):
-                raise P.ProtocolError(P.E_UNSUPPORTED, "G%d is not supported" % g)
-            else:
-                raise P.ProtocolError(P.E_UNSUPPORTED, "G%g" % v)
-            if grp in b.groups:
-                raise P.ProtocolError(P.E_MODAL, "G%g with G%g" % (v, b.groups[grp]))
-            b.groups[grp] = g
-        elif letter == "M":
-            m = _int(v, "M")
-            if m in (0, 1, 2, 30):
-                grp = _FLOW
-            elif m in (3, 4, 5):
-                grp = _SPINDLE
-            elif m in (7, 8, 9):
-                grp = _COOLANT
-            else:
-                raise P.ProtocolError(P.E_UNSUPPORTED, "M%d is not supported" % m)
-            if grp in b.groups:
-                raise P.ProtocolError(P.E_MODAL, "M%d with M%d" % (m, b.groups[grp]))
-            b.groups[grp] = m
-        elif letter in _AXES:
-            if letter in b.axes:
-                raise P.ProtocolError(P.E_REPEATED_WORD, letter)
-            b.axes[letter] = v
-        elif letter in "FNPST":
-            if letter in b.values:
-                raise P.ProtocolError(P.E_REPEATED_WORD, letter)
-            if v < 0:
-                raise P.ProtocolError(P.E_NEGATIVE, "%s%g" % (letter, v))
-            if letter == "N" and v > 10000000:
-                raise P.ProtocolError(P.E_BAD_LINE_NUMBER, "N%g" % v)
-            if letter == "T" and v > 255:
-                raise P.ProtocolError(P.E_UNSUPPORTED, "T%g" % v)
-            b.values[letter] = v
-        else:   # I J K R L Q D H ...: arcs, canned cycles, offsets
-            raise P.ProtocolError(P.E_UNSUPPORTED, "word %s is not supported" % letter)
+        h = _WORDS.get(letter)
+        if h is None:
+            raise proto.ProtocolError(proto.E_UNSUPPORTED, "word %s is not supported" % letter)
+        h(b, letter, v)
     if jog:
         for grp in b.groups:
             if grp not in (_DIST, _UNITS) and not (grp == _NON_MODAL and b.groups[grp] == 53):
-                raise P.ProtocolError(P.E_BAD_JOG, "only axis words, F, G20/G21, G90/G91 and G53 in a jog")
+                raise proto.ProtocolError(proto.E_BAD_JOG, "only axis words, F, G20/G21, G90/G91 and G53 in a jog")
         for k in b.values:
             if k not in "FN":
-                raise P.ProtocolError(P.E_BAD_JOG, "word %s in a jog" % k)
+                raise proto.ProtocolError(proto.E_BAD_JOG, "word %s in a jog" % k)
     return b
 
 
@@ -214,7 +213,7 @@ class Parser:
     def execute(self, app, b):
         g = b.groups
         if _NON_MODAL in g and g[_NON_MODAL] == 53 and g.get(_MOTION, self.motion) not in (0, 1):
-            raise P.ProtocolError(P.E_G53)
+            raise proto.ProtocolError(proto.E_G53)
         motion_mode = g.get(_MOTION, self.motion)
         units_mm = g.get(_UNITS, 21 if self.mm else 20) == 21
         absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g.get(_NON_MODAL) == 53
@@ -224,28 +223,23 @@ class Parser:
             feed = f
         dwell = g.get(_NON_MODAL) == 4
         if dwell and "P" not in b.values:
-            raise P.ProtocolError(P.E_MISSING_VALUE, "G4 needs P (seconds)")
+            raise proto.ProtocolError(proto.E_MISSING_VALUE, "G4 needs P (seconds)")
         if "P" in b.values and not dwell:
-            raise P.ProtocolError(P.E_UNUSED_VALUE, "P without G4")
+            raise proto.ProtocolError(proto.E_UNUSED_VALUE, "P without G4")
         if b.axes and motion_mode == 80:
-            raise P.ProtocolError(P.E_UNUSED_AXIS, "axis words after G80")
+            raise proto.ProtocolError(proto.E_UNUSED_AXIS, "axis words after G80")
         if b.axes and dwell:
-            raise P.ProtocolError(P.E_TWO_AXIS_COMMANDS, "G4 with axis words")
+            raise proto.ProtocolError(proto.E_TWO_AXIS_COMMANDS, "G4 with axis words")
         target = None
         if b.axes:
             if motion_mode == 1 and feed <= 0.0:
-                raise P.ProtocolError(P.E_NO_FEED, "G1 needs F")
+                raise proto.ProtocolError(proto.E_NO_FEED, "G1 needs F")
             target = self._target(b, absolute, units_mm)
             pose = _pose(target)
             if motion_mode == 0:
-                sols = app.arm.ik(pose[0], pose[1], q_near=app.q_plan)
-                if not sols:
-                    why = app.arm.why(pose[0], pose[1])
-                    raise P.ProtocolError(P.E_JOINT_LIMIT if why.startswith("in reach") else P.E_UNREACHABLE,
-                                          why)
-                app.queue_joint_move(sols[0])
+                app.planner.joint_move(app.planner.solve(pose[0], pose[1])[0])
             else:
-                app.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN))
+                app.planner.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN))
         # the block is good: its modes become the state (GRBL updates modes after checks)
         self.motion = motion_mode
         self.mm = units_mm
@@ -261,16 +255,16 @@ class Parser:
         if _SPINDLE in g:
             self.spindle = g[_SPINDLE]
         if _COOLANT in g:
-            self.coolant = 9 if g[_COOLANT] == 9 else g[_COOLANT]
+            self.coolant = g[_COOLANT]
         if target is not None:
             self.pos = target
             self.q_seen = app.q_plan if motion_mode == 0 else None
         if dwell:
-            app.require_motion_ok()
-            app.enqueue(motion.Dwell(b.values["P"]), None)
+            app.planner.require_motion_ok()
+            app.planner.enqueue(motion.Dwell(b.values["P"]), None)
         flow = g.get(_FLOW)
         if flow == 0:
-            app.enqueue(motion.Pause(app.hold), None)
+            app.planner.enqueue(motion.Pause(app.hold), None)
         elif flow in (2, 30):
             # program end, as GRBL: G1, G17, G90, G94, G54, M5, M9
             self.motion = 1
@@ -278,78 +272,44 @@ class Parser:
             self.spindle = 5
             self.coolant = 9
         if target is not None and motion_mode == 1:
-            return "pending"
+            return commands.PENDING
         return None
 
     # ------------------------------------------------------------------ $ commands
     def system(self, app, s):
+        """A $ line: the system commands (_SYSTEM), a $J= jog, or error 3."""
         t = s.replace(" ", "").upper()
-        if t == "$":
-            app.write("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")
-        elif t == "$$":
-            for n, v in self.settings(app):
-                app.write("$%d=%s" % (n, v))
-        elif t == "$#":
-            z = P.fmt3((0.0,) * 6)
-            for name in ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"):
-                app.write("[%s:%s]" % (name, z))
-            app.write("[TLO:0.000]")
-            app.write("[PRB:%s:0]" % z)
-        elif t == "$G":
-            app.write("[GC:%s]" % self.modes())
-        elif t == "$I":
-            app.write("[VER:1.1h.%s:RobotWorks 6-DOF arm]" % BUILD)
-            app.write("[OPT:V,%d,%d]" % (16, P.RX_BUFFER))
-        elif t == "$N":
-            app.write("$N0=")
-            app.write("$N1=")
-        elif t == "$X":
-            if app.state == "Alarm":
-                app.unlock()
-            return None
-        elif t == "$H":
-            if not app.idle() or app.state not in ("Idle", "Alarm"):
-                raise P.ProtocolError(P.E_NOT_IDLE, "$H needs the arm idle")
-            app.home()
-        elif t == "$C":
-            if app.check_mode:
-                app.write("[MSG:Disabled]")
-                app.reset_after_reply = True      # GRBL leaves check mode with a soft reset
-            else:
-                if not app.idle() or app.state != "Idle":
-                    raise P.ProtocolError(P.E_NOT_IDLE, "$C needs the arm idle")
-                app.check_mode = True
-                app.write("[MSG:Enabled]")
-        elif t.startswith("$J="):
+        h = _SYSTEM.get(t)
+        if h is not None:
+            return h(self, app)
+        if t.startswith("$J="):
             return self.jog(app, t[3:])
-        elif t[:2] == "$N" or (len(t) > 1 and "0" <= t[1] <= "9" and "=" in t):
-            raise P.ProtocolError(P.E_INVALID_STATEMENT,
-                                  "settings come from shared_params.json and are read-only here")
-        else:
-            raise P.ProtocolError(P.E_INVALID_STATEMENT, s)
-        return None
+        if t[:2] == "$N" or (len(t) > 1 and "0" <= t[1] <= "9" and "=" in t):
+            raise proto.ProtocolError(proto.E_INVALID_STATEMENT,
+                                      "settings come from shared_params.json and are read-only here")
+        raise proto.ProtocolError(proto.E_INVALID_STATEMENT, s)
 
     def jog(self, app, text):
-        if app.state not in ("Idle", "Jog") or (app.motion is not None and app.motion.kind != "jog"):
-            raise P.ProtocolError(P.E_NOT_IDLE, "a jog is accepted in Idle or Jog only")
+        if app.state not in (proto.IDLE, proto.JOG) or (app.motion is not None and app.motion.kind != "jog"):
+            raise proto.ProtocolError(proto.E_NOT_IDLE, "a jog is accepted in Idle or Jog only")
         b = parse_block(text, jog=True)
         if "F" not in b.values:
-            raise P.ProtocolError(P.E_NO_FEED, "a jog needs F")
+            raise proto.ProtocolError(proto.E_NO_FEED, "a jog needs F")
         if not b.axes:
-            raise P.ProtocolError(P.E_NO_AXIS_WORDS, "a jog needs axis words")
+            raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "a jog needs axis words")
         g = b.groups
         units_mm = g.get(_UNITS, 21 if self.mm else 20) == 21
         absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g.get(_NON_MODAL) == 53
         feed = b.values["F"] * (1.0 if units_mm else MM_PER_INCH)
         if feed <= 0.0:
-            raise P.ProtocolError(P.E_BAD_JOG, "F must be > 0")
+            raise proto.ProtocolError(proto.E_BAD_JOG, "F must be > 0")
         # a jog starts from where the queued motion ends
         self.sync(app.q_plan)
         target = self._target(b, absolute, units_mm)
         pose = _pose(target)
-        app.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN), jog=True)
-        self.pos = target         # where the jog ends; a cancelled jog re-syncs (App)
-        return "pending"
+        app.planner.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN), jog=True)
+        self.pos = target         # where the jog ends; a cancelled jog re-syncs (executor)
+        return commands.PENDING
 
     def modes(self):
         return "G%d G54 G17 %s %s G94 M%d M%d T%d F%s S%s" % (
@@ -362,7 +322,7 @@ class Parser:
         p = app.params
         ax = p.get("axis", {})
         arm = app.arm
-        reach = arm.L3 + arm.L4 + max(abs(arm.lo[1]), abs(arm.hi[1]))
+        reach = planner.reach(arm)
         out = [(10, "1"), (11, "%.3f" % app.junction_mm), (13, "0"), (20, "1"), (21, "0"),
                (22, "1" if app.axis is not None else "0"),
                (23, "1" if ax.get("home_dir", -1) < 0 else "0"),
@@ -373,9 +333,9 @@ class Parser:
         travel = (2 * reach, 2 * reach, 2 * (arm.L3 + arm.L4), 360.0, 180.0, 360.0)
         for i in range(6):
             out.append((110 + i, "%.3f" % rates[i]))
-        # accelerations: lines (mm/s^2) for X Y Z; a pure reorientation plays at feed / 50
-        # rad per mm/s, so A B C get accel / 50 rad/s^2, in deg/s^2
-        acc = (app.line_accel_mm_s2,) * 3 + (app.line_accel_mm_s2 / 50.0 * 57.29577951308232,) * 3
+        # accelerations: lines (mm/s^2) for X Y Z; a pure reorientation plays at feed /
+        # MM_PER_RAD rad/s, so A B C get accel / MM_PER_RAD rad/s^2, in deg/s^2
+        acc = (app.line_accel_mm_s2,) * 3 + (app.line_accel_mm_s2 / motion.MM_PER_RAD / DEG,) * 3
         for i in range(6):
             out.append((120 + i, "%.3f" % acc[i]))
         for i in range(6):
@@ -391,3 +351,62 @@ def _g(v):
 
 def _pose(t):
     return rotation.rpy_to_R(t[3] * DEG, t[4] * DEG, t[5] * DEG), (t[0], t[1], t[2])
+
+
+# ---------------------------------------------------------------------- $ commands
+def _sys_help(parser, app):
+    app.write("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")
+
+
+def _sys_settings(parser, app):
+    for n, v in parser.settings(app):
+        app.write("$%d=%s" % (n, v))
+
+
+def _sys_offsets(parser, app):
+    z = proto.fmt3((0.0,) * 6)
+    for name in ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"):
+        app.write("[%s:%s]" % (name, z))
+    app.write("[TLO:0.000]")
+    app.write("[PRB:%s:0]" % z)
+
+
+def _sys_modes(parser, app):
+    app.write("[GC:%s]" % parser.modes())
+
+
+def _sys_info(parser, app):
+    app.write("[VER:1.1h.%s:RobotWorks 6-DOF arm]" % BUILD)
+    app.write("[OPT:V,%d,%d]" % (planner.QUEUE_MAX, proto.RX_BUFFER))
+
+
+def _sys_startup_blocks(parser, app):
+    app.write("$N0=")
+    app.write("$N1=")
+
+
+def _sys_unlock(parser, app):
+    if app.state == proto.ALARM:
+        app.unlock()
+
+
+def _sys_home(parser, app):
+    if not app.idle() or app.state not in (proto.IDLE, proto.ALARM):
+        raise proto.ProtocolError(proto.E_NOT_IDLE, "$H needs the arm idle")
+    app.home()
+
+
+def _sys_check(parser, app):
+    if app.check_mode:
+        app.write("[MSG:Disabled]")
+        app.reset_after_reply = True      # GRBL leaves check mode with a soft reset
+    else:
+        if not app.idle() or app.state != proto.IDLE:
+            raise proto.ProtocolError(proto.E_NOT_IDLE, "$C needs the arm idle")
+        app.check_mode = True
+        app.write("[MSG:Enabled]")
+
+
+# $ command (spaces removed, upper case) -> handler(parser, app); $J= and $N=... aside
+_SYSTEM = {"$": _sys_help, "$$": _sys_settings, "$#": _sys_offsets, "$G": _sys_modes, "$I": _sys_info,
+           "$N": _sys_startup_blocks, "$X": _sys_unlock, "$H": _sys_home, "$C": _sys_check}

@@ -122,6 +122,11 @@ class Jog:
         "singular:<elbow|wrist|shoulder>" (stopped: moving closer is refused) or
         "unreachable" (the arm cannot follow; the command is re-synced to q).
         """
+        # The report's RIGM step, once per control cycle: the command (R_c, p_c) moves by
+        # inc, then dq = J(q)^-1 e with e the pose error toward it (rigm.newton6, the
+        # Jacobian at the wrist centre), capped, slowed near det J = 0, cut at the limits.
+        # Written out joint by joint (d0..d5) on purpose: a tuple or list per operation
+        # would allocate on every cycle, and this runs 50 times a second on the board.
         arm = self.arm
         if q is not self._q and not self._synced(q):
             self.sync(q)
@@ -160,7 +165,7 @@ class Jog:
         if pred is not None:
             base = (q[0] + pred[0], q[1] + pred[1], q[2] + pred[2], q[3] + pred[3],
                     q[4] + pred[4], q[5] + pred[5])
-            if not self._inside(base):
+            if not _inside(self._lo, self._hi, base):
                 base = q
                 pred = None
         R, p, aux = rigm.fk_axes(arm, base)
@@ -177,7 +182,7 @@ class Jog:
                 or e0 > h or e0 < hn or e1 > h or e1 < hn or e2 > h or e2 < hn):
             # the arm is not following (damped at a singularity): give up, hold still
             self.sync(q)
-            name, m = self._smallest(self._factors(q, None, 0.0))
+            name, m = _smallest(_factors(arm, self._inv_reach, q, None, 0.0))
             return q, (SINGULAR + name if m < self.slow_at else UNREACHABLE), 0.0
         dq, _, _ = rigm.newton6(arm, base, R, aux, er, Rt, pt, 0, self.sing_eps)
         d0, d1, d2, d3, d4, d5 = dq
@@ -190,17 +195,7 @@ class Jog:
             d5 += pred[5]
         elif ex or ey or ez or e0 or e1 or e2:
             # a new increment, nothing to predict from: a second Newton step instead
-            b = (q[0] + d0, q[1] + d1, q[2] + d2, q[3] + d3, q[4] + d4, q[5] + d5)
-            if self._inside(b):
-                R2, p2, aux2 = rigm.fk_axes(arm, b)
-                dq2 = rigm.newton6(arm, b, R2, aux2, rigm.rot_error_small(Rt, R2), Rt, pt, 0,
-                                   self.sing_eps)[0]
-                d0 += dq2[0]
-                d1 += dq2[1]
-                d2 += dq2[2]
-                d3 += dq2[3]
-                d4 += dq2[4]
-                d5 += dq2[5]
+            d0, d1, d2, d3, d4, d5 = self._refine(q, (d0, d1, d2, d3, d4, d5), Rt, pt)
         status = OK
         # joint step cap
         scale = 1.0
@@ -228,10 +223,10 @@ class Jog:
         rho = aux[4]
         if (dx or dy or dz or rot) and (zn < c3 < z or zn < s5 < z
                                         or self._zone_mm_n < rho < self._zone_mm):
-            f0 = self._factors(q, None, 0.0)
-            name, m0 = self._smallest(f0)
-            f1 = self._factors(q, (d0, d1, d2, d3, d4, d5), scale)
-            m1 = self._smallest(f1)[1]
+            f0 = _factors(arm, self._inv_reach, q, None, 0.0)
+            name, m0 = _smallest(f0)
+            f1 = _factors(arm, self._inv_reach, q, (d0, d1, d2, d3, d4, d5), scale)
+            m1 = _smallest(f1)[1]
             if f0[0] * f1[0] < 0.0 or f0[1] * f1[1] < 0.0 or f0[2] * f1[2] < 0.0:
                 m1 = -1.0
             elif m1 >= m0 and m0 < self.slow_at:
@@ -261,23 +256,13 @@ class Jog:
             d5 *= scale
             # the scaled step is a chord of the curved joint path: one Newton step from its
             # end toward the command moved by the part performed lands on it again
-            Rs, ps = self._on_line(R0, p0, (dx, dy, dz), scale, frame)
-            b = (q[0] + d0, q[1] + d1, q[2] + d2, q[3] + d3, q[4] + d4, q[5] + d5)
-            if self._inside(b):
-                R2, p2, aux2 = rigm.fk_axes(arm, b)
-                dq2 = rigm.newton6(arm, b, R2, aux2, rigm.rot_error_small(Rs, R2), Rs, ps, 0,
-                                   self.sing_eps)[0]
-                d0 += dq2[0]
-                d1 += dq2[1]
-                d2 += dq2[2]
-                d3 += dq2[3]
-                d4 += dq2[4]
-                d5 += dq2[5]
+            Rs, ps = _moved(R0, p0, (dx, dy, dz), (rx, ry, rz), scale, frame)
+            d0, d1, d2, d3, d4, d5 = self._refine(q, (d0, d1, d2, d3, d4, d5), Rs, ps)
         q0, q1, q2, q3, q4, q5 = q
         qn = (q0 + d0, q1 + d1, q2 + d2, q3 + d3, q4 + d4, q5 + d5)
-        if not self._inside(qn):
+        if not _inside(self._lo, self._hi, qn):
             # joint limits: cut the step where the first joint meets its bound
-            qn, s, hit = self._cut(q, (d0, d1, d2, d3, d4, d5))
+            qn, s, hit = _cut(self._lo, self._hi, q, (d0, d1, d2, d3, d4, d5))
             if hit >= 0:
                 status = LIMIT + arm.names[hit]
                 if s <= 0.0:
@@ -285,7 +270,8 @@ class Jog:
                     return q, status, 0.0
                 # the cut step is straight in joint space, so it lands off the commanded
                 # line by its second-order terms: move onto the line, that joint on its bound
-                qn, s = self._land(qn, hit, scale * s, R0, p0, (dx, dy, dz), frame)
+                qn, s = _land(arm, self.sing_eps, self._lo, self._hi, (rx, ry, rz), qn, hit, scale * s,
+                              R0, p0, (dx, dy, dz), frame)
                 self.sync(qn)
                 return qn, status, s
         # the command advances by the part of the increment performed
@@ -295,112 +281,15 @@ class Jog:
         self._dq = (d0, d1, d2, d3, d4, d5)
         return qn, status, scale
 
-    def _on_line(self, R0, p0, dp, f, frame):
-        # the command (R0, p0) moved by the fraction f of the increment (dp: its translation
-        # in the base frame)
-        inc = self._inc
-        pt = (p0[0] + f * dp[0], p0[1] + f * dp[1], p0[2] + f * dp[2])
-        if inc[3] or inc[4] or inc[5]:
-            W = rotation.exp((f * inc[3], f * inc[4], f * inc[5]))
-            return (rotation.mul(R0, W) if frame == TOOL else rotation.mul(W, R0)), pt
-        return R0, pt
-
-    def _land(self, q, hit, f, R0, p0, dp, frame):
-        # (q, f): the pose of the commanded line at the fraction f of the increment where
-        # joint hit sits exactly on its bound. q: the cut step's end (hit on its bound, off
-        # the line by the step's second-order terms), f its fraction. Newton on q and f
-        # together: the step toward the line's pose at f, plus df times d q / d f (the step
-        # toward the pose at f + 1 less that one), df keeping joint hit on its bound.
-        # A landing that does not settle inside the limits keeps the cut as it is.
-        arm = self.arm
-        eps = self.sing_eps
-        bound = q[hit]
-        qc = q
-        fc = f
-        for _ in range(4):
-            R, p, aux = rigm.fk_axes(arm, qc)
-            Rt, pt = self._on_line(R0, p0, dp, fc, frame)
-            dq = rigm.newton6(arm, qc, R, aux, rigm.rot_error_small(Rt, R), Rt, pt, 0, eps)[0]
-            Rt, pt = self._on_line(R0, p0, dp, fc + 1.0, frame)
-            dv = rigm.newton6(arm, qc, R, aux, rigm.rot_error(Rt, R), Rt, pt, 0, eps)[0]
-            rate = dv[hit] - dq[hit]
-            if not (rate > 1e-12 or rate < -1e-12):
-                return q, f
-            df = (bound - qc[hit] - dq[hit]) / rate
-            big = 0.0
-            out = []
-            for i in range(6):
-                s = dq[i] + df * (dv[i] - dq[i])
-                out.append(qc[i] + s)
-                if abs(s) > big:
-                    big = abs(s)
-            out[hit] = bound
-            qc = tuple(out)
-            fc += df
-            if big < 1e-12:
-                break
-        if not 0.0 < fc <= 1.0 or not self._inside(qc):
-            return q, f
-        return qc, fc
-
-    def _inside(self, q):
-        l0, l1, l2, l3, l4, l5 = self._lo
-        h0, h1, h2, h3, h4, h5 = self._hi
-        return (l0 <= q[0] <= h0 and l1 <= q[1] <= h1 and l2 <= q[2] <= h2
-                and l3 <= q[3] <= h3 and l4 <= q[4] <= h4 and l5 <= q[5] <= h5)
-
-    def _cut(self, q, dq):
-        # (q + s dq, s, joint) for the largest s in [0, 1] keeping every joint that moves
-        # outwards within its bound; the joint that limits s lands exactly on its bound
-        lo = self._lo
-        hi = self._hi
-        s = 1.0
-        hit = -1
-        for i in range(6):
-            d = dq[i]
-            v = q[i] + d
-            if v > hi[i] and d > 0.0:
-                t = (hi[i] - q[i]) / d
-            elif v < lo[i] and d < 0.0:
-                t = (lo[i] - q[i]) / d
-            else:
-                continue
-            if t < 0.0:
-                t = 0.0
-            if t < s:
-                s = t
-                hit = i
-        out = [q[i] + s * dq[i] for i in range(6)]
-        if hit >= 0:
-            out[hit] = hi[hit] if dq[hit] > 0.0 else lo[hit]
-        return tuple(out), s, hit
-
-    def _factors(self, q, dq, scale):
-        # the signed factors (cos q3, sin q5, rho / (L3 + L4)) at q + scale dq (dq None: q)
-        arm = self.arm
-        if dq is None:
-            q3 = q[2]
-            q5 = q[4]
-            l2 = q[1]
-        else:
-            q3 = q[2] + scale * dq[2]
-            q5 = q[4] + scale * dq[4]
-            l2 = q[1] + scale * dq[1]
-        c3 = cos(q3)
-        return c3, sin(q5), (l2 + arm.d2 + arm.L3 * c3) * self._inv_reach
-
-    def _smallest(self, f):
-        # (name, |factor|) of the smallest of signed factors
-        a = abs(f[0])
-        b = abs(f[1])
-        c = abs(f[2])
-        if b < a:
-            if c < b:
-                return _NAMES[2], c
-            return _NAMES[1], b
-        if c < a:
-            return _NAMES[2], c
-        return _NAMES[0], a
+    def _refine(self, q, d, Rt, pt):
+        # d plus one more Newton step toward (Rt, pt) from q + d (d alone where q + d
+        # leaves the limits): the second-order part a single step leaves
+        b = (q[0] + d[0], q[1] + d[1], q[2] + d[2], q[3] + d[3], q[4] + d[4], q[5] + d[5])
+        if not _inside(self._lo, self._hi, b):
+            return d
+        R, p, aux = rigm.fk_axes(self.arm, b)
+        e = rigm.newton6(self.arm, b, R, aux, rigm.rot_error_small(Rt, R), Rt, pt, 0, self.sing_eps)[0]
+        return (d[0] + e[0], d[1] + e[1], d[2] + e[2], d[3] + e[3], d[4] + e[4], d[5] + e[5])
 
     # ------------------------------------------------------------ joint
     def joint(self, q, i, d):
@@ -434,3 +323,113 @@ class Jog:
         qn = tuple(qn)
         self._q = None       # the tool moved: the next Cartesian step re-syncs
         return qn, status, scale
+
+
+# ---------------------------------------------------------------- the step's pure helpers
+def _inside(lo, hi, q):
+    # q within [lo, hi] joint by joint
+    l0, l1, l2, l3, l4, l5 = lo
+    h0, h1, h2, h3, h4, h5 = hi
+    return (l0 <= q[0] <= h0 and l1 <= q[1] <= h1 and l2 <= q[2] <= h2
+            and l3 <= q[3] <= h3 and l4 <= q[4] <= h4 and l5 <= q[5] <= h5)
+
+
+def _cut(lo, hi, q, dq):
+    # (q + s dq, s, joint) for the largest s in [0, 1] keeping every joint that moves
+    # outwards within [lo, hi]; the joint that limits s lands exactly on its bound
+    s = 1.0
+    hit = -1
+    for i in range(6):
+        d = dq[i]
+        v = q[i] + d
+        if v > hi[i] and d > 0.0:
+            t = (hi[i] - q[i]) / d
+        elif v < lo[i] and d < 0.0:
+            t = (lo[i] - q[i]) / d
+        else:
+            continue
+        if t < 0.0:
+            t = 0.0
+        if t < s:
+            s = t
+            hit = i
+    out = [q[i] + s * dq[i] for i in range(6)]
+    if hit >= 0:
+        out[hit] = hi[hit] if dq[hit] > 0.0 else lo[hit]
+    return tuple(out), s, hit
+
+
+def _factors(arm, inv_reach, q, dq, scale):
+    # the signed factors (cos q3, sin q5, rho / (L3 + L4)) at q + scale dq (dq None: q);
+    # inv_reach = 1 / (L3 + L4)
+    if dq is None:
+        q3 = q[2]
+        q5 = q[4]
+        l2 = q[1]
+    else:
+        q3 = q[2] + scale * dq[2]
+        q5 = q[4] + scale * dq[4]
+        l2 = q[1] + scale * dq[1]
+    c3 = cos(q3)
+    return c3, sin(q5), (l2 + arm.d2 + arm.L3 * c3) * inv_reach
+
+
+def _smallest(f):
+    # (name, |factor|) of the smallest of signed factors
+    a = abs(f[0])
+    b = abs(f[1])
+    c = abs(f[2])
+    if b < a:
+        if c < b:
+            return _NAMES[2], c
+        return _NAMES[1], b
+    if c < a:
+        return _NAMES[2], c
+    return _NAMES[0], a
+
+
+def _moved(R0, p0, dp, w, f, frame):
+    # the pose (R0, p0) moved by the fraction f of an increment: translation dp (base
+    # frame), rotation vector w in the frame
+    pt = (p0[0] + f * dp[0], p0[1] + f * dp[1], p0[2] + f * dp[2])
+    if w[0] or w[1] or w[2]:
+        W = rotation.exp((f * w[0], f * w[1], f * w[2]))
+        return (rotation.mul(R0, W) if frame == TOOL else rotation.mul(W, R0)), pt
+    return R0, pt
+
+
+def _land(arm, eps, lo, hi, w, q, hit, f, R0, p0, dp, frame):
+    # (q, f): the pose of the commanded line (R0, p0) moved by the fraction f of the
+    # increment (dp, w: see _moved) where joint hit sits exactly on its bound. q: the cut
+    # step's end (hit on its bound, off the line by the step's second-order terms), f its
+    # fraction. Newton on q and f together: the step toward the line's pose at f, plus df
+    # times d q / d f (the step toward the pose at f + 1 less that one), df keeping joint
+    # hit on its bound. A landing that does not settle inside [lo, hi] keeps the cut.
+    bound = q[hit]
+    qc = q
+    fc = f
+    for _ in range(4):
+        R, p, aux = rigm.fk_axes(arm, qc)
+        Rt, pt = _moved(R0, p0, dp, w, fc, frame)
+        dq = rigm.newton6(arm, qc, R, aux, rigm.rot_error_small(Rt, R), Rt, pt, 0, eps)[0]
+        Rt, pt = _moved(R0, p0, dp, w, fc + 1.0, frame)
+        dv = rigm.newton6(arm, qc, R, aux, rigm.rot_error(Rt, R), Rt, pt, 0, eps)[0]
+        rate = dv[hit] - dq[hit]
+        if not (rate > 1e-12 or rate < -1e-12):
+            return q, f
+        df = (bound - qc[hit] - dq[hit]) / rate
+        big = 0.0
+        out = []
+        for i in range(6):
+            s = dq[i] + df * (dv[i] - dq[i])
+            out.append(qc[i] + s)
+            if abs(s) > big:
+                big = abs(s)
+        out[hit] = bound
+        qc = tuple(out)
+        fc += df
+        if big < 1e-12:
+            break
+    if not 0.0 < fc <= 1.0 or not _inside(lo, hi, qc):
+        return q, f
+    return qc, fc

@@ -55,10 +55,13 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
         write("ALARM:12")
         write("[MSG:bad parameters, outputs off: %s]" % e)
         return None, None
-    import app as _app
-    import axis as _axis
+    # every module first, then the objects: compiling a module (from .py) needs large free
+    # blocks, which the objects made at boot would break up
     import board as _board
+    import axis as _axis
     import servo as _servo
+    import app as _app
+    gcode, why = _import_gcode()
     b = _board.Board(p)
     cal, problem = _servo.load_calibration(p, fs=fs)
     servos = {}
@@ -71,14 +74,26 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
                  clock_us=clock_us or (ticks_us, ticks_diff))
     for w in b.warnings:
         a.messages.append(w)            # the banner's [MSG:...] lines
+    if gcode is not None:
+        try:
+            a.gcode = gcode.Parser(a)
+        except Exception as e:
+            why = "%s: %s" % (type(e).__name__, e)
+    if why:
+        a.messages.append("G-code off: " + why)
+    return a, b
+
+
+def _import_gcode():
+    """(the gcode module, '') or (None, why not): a build without gcode.py has no G-code and
+    says nothing; one whose gcode.py fails to import says why at boot."""
     try:
         import gcode
-        a.gcode = gcode.Parser(a)
+        return gcode, ""
     except Exception as e:
-        # a build without gcode.py has no G-code; a broken one says why at boot
-        if not (isinstance(e, ImportError) and str(e).lower() == "no module named 'gcode'"):
-            a.messages.append("G-code off: %s: %s" % (type(e).__name__, e))
-    return a, b
+        if isinstance(e, ImportError) and str(e).lower() == "no module named 'gcode'":
+            return None, ""
+        return None, "%s: %s" % (type(e).__name__, e)
 
 
 def run(a, b, rate_hz=50, axis_rate_hz=500, watchdog_ms=0):

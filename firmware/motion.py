@@ -11,6 +11,8 @@ import jog as _jog
 from ramp import stop_speed
 
 _INF = float("inf")
+MM_PER_RAD = 50            # a pure reorientation at a feed of F mm/s turns at F / MM_PER_RAD rad/s
+DEADMAN_MS = 500           # a continuous jog brakes to a stop without a new JOGV within this time
 
 
 class JointMotion:
@@ -44,10 +46,11 @@ class LineMotion:
     accel (mm/s^2, None: none) gives the line a speed profile, as GRBL's planner does: the
     fraction sigma of the feed it moves at starts at sigma (0 from rest, or what the block
     before it handed over), rises by at most accel / feed per second and falls in time to
-    reach sigma_exit at the end (0: stop; the App sets it from plan_exit() whenever the
-    queue behind the line changes, so it is raised when the next block continues the path). With a = accel / feed (1/s) and tau the
-    line's nominal time left (s at full feed), sigma <= sqrt(sigma_exit^2 + 2 a tau), taken
-    in discrete steps (ramp.stop_speed) so a stop lands exactly at the end.
+    reach sigma_exit at the end (0: stop; the executor sets it from plan_exit() whenever
+    the queue behind the line changes, so it is raised when the next block continues the
+    path). With a = accel / feed (1/s) and tau the line's nominal time left (s at full
+    feed), sigma <= sqrt(sigma_exit^2 + 2 a tau), taken in discrete steps (ramp.stop_speed)
+    so a stop lands exactly at the end.
     """
 
     kind = "run"
@@ -70,7 +73,7 @@ class LineMotion:
         self.a_sig = accel / feed_mm_s if accel and feed_mm_s > 0 else 0.0
         self.sigma = 0.0 if self.a_sig else 1.0
         self.sigma_exit = 0.0
-        self.accel_scale = 1.0    # motion time runs at the feed override k: 1 / k^2 (App)
+        self.accel_scale = 1.0    # motion time runs at the feed override k: 1 / k^2 (executor)
         self._k = 0               # segments done
         self.qa = next(self.gen)[1]
         self.qb = None
@@ -388,7 +391,3 @@ def distance(a, b):
         if d > m:
             m = d
     return m
-
-
-def norm3(v):
-    return sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])

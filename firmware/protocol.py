@@ -1,4 +1,4 @@
-# protocol.py - the serial protocol's pieces: line framing, realtime bytes, the error table.
+# protocol.py - the serial protocol's pieces: line framing, realtime bytes, states, the error table.
 #
 # GRBL conventions (docs/protocol.md): a line ends with \n, \r or \r\n and is at most
 # LINE_MAX bytes of printable ASCII; every line gets zero or more "[...]" data lines and then
@@ -8,6 +8,15 @@ from compat import const
 
 LINE_MAX = const(127)      # bytes of a line, not counting its terminator
 RX_BUFFER = const(128)     # what a character-counting sender may have in flight (GRBL: 128)
+
+# the machine states, as the status report names them (Hold is sent as Hold:0 / Hold:1)
+IDLE = "Idle"
+RUN = "Run"
+JOG = "Jog"
+HOLD = "Hold"
+ALARM = "Alarm"
+HOMING = "Home"
+CHECK = "Check"
 
 # realtime bytes
 RT_STATUS = const(0x3F)    # '?'

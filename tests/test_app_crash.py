@@ -22,7 +22,7 @@ import json
 import os
 
 import pytest
-from hypothesis import HealthCheck, event, given, reject, settings
+from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import params as _params
@@ -259,7 +259,7 @@ class Save:
             return r.cmd("CAL SAVE")
         for _ in range(1000):                  # the pose is saved when the arm is Idle and settled
             r.cycles(1)
-            if not r.app.pose_dirty and r.app.state == "Idle":
+            if not r.app.executor.pose_dirty and r.app.state == "Idle":
                 return ["saved"]
         raise AssertionError("the pose was never saved")
 
@@ -550,8 +550,7 @@ def file_contents(draw, fname):
     kind = draw(st.sampled_from(["bytes", "json", "edited", "edited", "mutated", "mutated"]))
     if kind == "bytes":
         return draw(st.binary(max_size=300))
-    # (integers stay below 1e308: a longer one is a known bug, see the xfail tests below)
-    leaf = st.one_of(st.none(), st.booleans(), st.integers(-10 ** 6, 10 ** 6),
+    leaf = st.one_of(st.none(), st.booleans(), st.integers(-10 ** 6, 10 ** 6), st.integers(-10 ** 400, 10 ** 400),
                      st.floats(allow_nan=True, allow_infinity=True), st.floats(-3000, 3000), st.text(max_size=8))
     val = st.recursive(leaf, lambda ch: st.lists(ch, max_size=7) | st.dictionaries(
         st.sampled_from(["schema", "tasks", "q", "a", "q3", "q4", "pulse_a_us", "min_pulse_us"]) | st.text(max_size=4),
@@ -571,13 +570,9 @@ def file_contents(draw, fname):
         node[path[-1]] = new
         return json.dumps(obj).encode()
     edits = draw(st.lists(st.tuples(st.integers(0, 10 ** 4),
-                                    st.sampled_from(b'0123456789.-+eE",:{}[] naNtrufl\x00\xff')), min_size=1, max_size=3))
+                                    st.sampled_from(b'0123456789.-+eE",:{}[] naNtrufl\x00\xff')),
+                          min_size=1, max_size=3))
     return _mutate(base, edits)
-
-
-def _known_boot_bug(e):
-    # a schema-valid calibration that cannot reach the saved pose: see the xfail test below
-    return isinstance(e, ValueError) and "outside the calibrated pulse range" in str(e)
 
 
 @pytest.mark.parametrize("fname", FILES)
@@ -591,13 +586,7 @@ def test_any_file_content_boots_reported_or_loaded(fname, data):
     files[fname] = content
     try:
         write_files(name, files)
-        try:
-            r = boot(name)
-        except ValueError as e:
-            if _known_boot_bug(e):
-                event("known boot bug: rejected")
-                reject()
-            raise
+        r = boot(name)
         out = r.take()
         reported = [s for s in out if s.startswith("[MSG:%s:" % WHO[fname])]
         names = r.fs.listdir()
@@ -638,7 +627,7 @@ def test_a_saved_pose_the_saved_calibration_cannot_reach_does_not_break_the_boot
         r.wait_idle(20)
         r.cycles(10)
         assert json.loads(read_files(name)["pose.json"])["q"][3] == 30.0
-        r2 = boot(name)                              # raises ValueError today
+        r2 = boot(name)
         out = r2.take()
         assert [s for s in out if s.startswith("[MSG:pose") or s.startswith("[MSG:calibration")], out
         assert r2.cmd("FK 0 0 0 0 0 0")[-1] == "ok"
@@ -652,7 +641,7 @@ def test_a_pose_file_with_a_huge_integer_is_reported_not_a_crash():
     files["pose.json"] = ('{"q": [1%s, 0, 0, 0, 0, 0]}' % ("0" * 400)).encode()
     try:
         write_files(name, files)
-        r = boot(name)                                  # raises OverflowError today
+        r = boot(name)
         assert_reported_and_set_aside(r, "pose.json", files["pose.json"], r.take())
     finally:
         rig_mod.wipe(folder_of(name))

@@ -7,14 +7,18 @@ another.
 
 Properties:
   - random bytes (realtime bytes, CR, LF, 0x00-0xff, over-long lines) and random lines made of
-    the real command words with random arguments never raise out of App.feed/step;
+    the real command words with random arguments, and extreme numbers in every command,
+    never make an internal error (App.feed/step catch every exception, so a bug shows as
+    error:61 or ALARM:14);
   - every line gets exactly one final line ("ok" / "error:N ..."), counted against the line
-    terminators sent (\\n, \\r, \\r\\n once; realtime bytes are no lines; an over-long line gets
-    one error); '?' gets exactly one status report, 0x18 exactly one banner;
+    terminators sent (\\n, \\r, \\r\\n once, also after an over-long or bad line; realtime
+    bytes are no lines; an over-long line gets one error), but for those a soft reset voids
+    (0x18 throws the partial line away and the lines not answered yet, as GRBL);
+    '?' gets exactly one status report, 0x18 exactly one banner;
   - nothing moves (q_cmd, queue, motion, the plant's true servo angles and l2) unless a valid
     motion command was answered "ok";
   - a 100 mm LINE plans in slices: '?' answers at every cycle, '!' holds within 2 cycles, and
-    no step() checks more than app.PLAN_POINTS line points.
+    no step() checks more than planner.PLAN_POINTS line points.
 
 The bugs this file found have tests at its end (fixed in the firmware).
 """
@@ -29,7 +33,8 @@ from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
 import app as app_mod
-import protocol as P
+import planner
+import protocol as proto
 import rig as rig_mod
 import trajectory
 from rig import Rig
@@ -83,7 +88,7 @@ def boot_at_start(name):
             f.write(data)
     r = Rig(name, keep=True, l2=START[1])
     r.cycles(40)                     # the servos' start-up jump and the l2 loop settle
-    assert r.app.state == "Idle" and r.app.idle() and r.app._settled(), r.app.status()
+    assert r.app.state == "Idle" and r.app.idle() and r.app.executor.settled(), r.app.status()
     r.take()
     return r
 
@@ -106,53 +111,60 @@ def assert_not_moved(r, before, reset=False, why=""):
 
 
 # ---------------------------------------------------------------------- what the protocol says
-def frame(data, reset_on_18):
+def frame(data):
     """The lines of a byte stream as docs/protocol.md defines them.
 
-    Returns [(kind, text, phantom, pos)] per line terminator (pos: its index in data): kind
-    "line" (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control or non-ASCII
-    byte in it); realtime bytes belong to no line. phantom: the \\n of a \\r\\n whose \\r ended
-    a long or bad line, which is no line of its own (protocol.Framer answers it today: see
-    the xfail test at the end). reset_on_18: whether 0x18 throws the partial line away (GRBL
-    does; app.py does not today); the checks accept either.
+    Returns [(kind, text, pos)] per line terminator (pos: its index in data): kind "line"
+    (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control or non-ASCII byte in
+    it). Realtime bytes belong to no line; 0x18 throws the partial line away; \r\n ends a
+    line once, also a long or a bad one.
     """
     out = []
     buf = bytearray()
-    over = bad = after_cr = after_cr_bad = False
+    over = bad = after_cr = False
     for i, b in enumerate(data):
-        if P.is_realtime(b):
-            if b == P.RT_RESET and reset_on_18:
+        if proto.is_realtime(b):
+            if b == proto.RT_RESET:
                 buf = bytearray()
-                over = bad = after_cr = after_cr_bad = False
+                over = bad = after_cr = False
             continue
         if b == 0x0A or b == 0x0D:
             if b == 0x0A and after_cr:
-                if after_cr_bad:
-                    out.append(("line", "", True, i))
-                after_cr = after_cr_bad = False
+                after_cr = False
                 continue
             kind = "long" if over else ("bad" if bad else "line")
-            out.append((kind, buf.decode() if kind == "line" else None, False, i))
+            out.append((kind, buf.decode() if kind == "line" else None, i))
             after_cr = b == 0x0D
-            after_cr_bad = after_cr and kind != "line"
             buf = bytearray()
             over = bad = False
             continue
-        after_cr = after_cr_bad = False
+        after_cr = False
         if b == 0x09:
             b = 0x20
         if b < 0x20 or b > 0x7E:
             bad = True
-        if len(buf) >= P.LINE_MAX:
+        if len(buf) >= proto.LINE_MAX:
             over = True
         else:
             buf.append(b)
     return out
 
 
-def real(lines):
-    """The lines that are lines (no phantoms)."""
-    return [x for x in lines if not x[2]]
+def answered(lines, resets):
+    """The lines that get a final line, in order: a soft reset voids the lines of its segment
+    not answered when it came (resets: [(position of the 0x18, final lines out before it)]),
+    so those answered are the first ones of each segment; after the last reset, all."""
+    out = []
+    start = -1
+    before = 0
+    for pos, count in resets:
+        seg = [x for x in lines if start < x[2] < pos]
+        n = count - before
+        assert 0 <= n <= len(seg), ("more answers than lines before a reset", n, seg)
+        out += seg[:n]
+        start = pos
+        before = count
+    return out + [x for x in lines if x[2] > start]
 
 
 STATES = ("Idle", "Run", "Jog", "Hold:0", "Hold:1", "Alarm", "Home", "Check")
@@ -184,8 +196,8 @@ def kind_of(line):
         return "final"
     if line.startswith("error:"):
         code = int(line[6:].split(" ", 1)[0])
-        assert code in P.ERRORS, line
-        assert line.startswith("error:%d %s" % (code, P.ERRORS[code])), line
+        assert code in proto.ERRORS, line
+        assert line.startswith("error:%d %s" % (code, proto.ERRORS[code])), line
         return "final"
     if line.startswith("[") and line.endswith("]"):
         return "data"
@@ -209,18 +221,19 @@ def drive(r, data, cuts, waits):
     control cycles between pieces, then enough cycles for pending planning to finish.
 
     After each piece the sender polls '?' (answered at once, not part of the returned output).
-    Returns (out, at_reset): the output, and at the last 0x18 the number of final lines
-    already sent (a reset voids lines not answered yet: GRBL answers none of them)."""
+    Returns (out, resets): the output, and per 0x18 (its position in data, the number of
+    final lines sent before it): a reset voids the lines not answered yet, as GRBL's does."""
     bounds = sorted(set([c % (len(data) + 1) for c in cuts if 0 < c % (len(data) + 1) < len(data)] +
-                        [i for i, b in enumerate(data) if b == P.RT_RESET and i > 0]))
-    pieces = [data[a:b] for a, b in zip([0] + bounds, bounds + [len(data)])]
+                        [i for i, b in enumerate(data) if b == proto.RT_RESET and i > 0]))
+    starts = [0] + bounds
+    pieces = [data[a:b] for a, b in zip(starts, bounds + [len(data)])]
     r.take()
     out = []
-    at_reset = None
+    resets = []
     for k, piece in enumerate(pieces):
-        if piece and piece[0] == P.RT_RESET:
+        if piece and piece[0] == proto.RT_RESET:
             out += r.take()
-            at_reset = len(finals_of(out))
+            resets.append((starts[k], len(finals_of(out))))
         r.send(bytes(piece))
         r.cycles(waits[k % len(waits)] if waits else 0)
         # the sender polls between pieces: one status report, at once, whatever is going on
@@ -230,13 +243,13 @@ def drive(r, data, cuts, waits):
         assert len(polled) == 1 and polled[0][0] == "<", polled
         assert rig_mod.parse_status(polled[0])["state"] in STATES, polled
     n = 0
-    while (r.app.job is not None or r.app.rx_head < r.app.rx_tail) and n < 2000:
+    while (r.app.job is not None or r.app.receiver.held()) and n < 2000:
         r.cycles(1)
         n += 1
     assert r.app.job is None, "a LINE still planning after %d cycles" % n
     r.cycles(2)
     out += r.take()
-    return out, at_reset
+    return out, resets
 
 
 def check_stream(r, data, cuts, waits, refused=None):
@@ -246,50 +259,39 @@ def check_stream(r, data, cuts, waits, refused=None):
     construction (a bad number, a wrong count, an unknown axis or task...): such a line must
     get an error and never move anything, whatever came before it."""
     before = snapshot(r)
-    out, at_reset = drive(r, data, cuts, waits)
+    out, resets = drive(r, data, cuts, waits)
+    assert_no_internal_error(out)
     kinds = [kind_of(s) for s in out]
     fin = [s for s, k in zip(out, kinds) if k == "final"]
     # one status report per '?', one banner per 0x18, at once (never held behind a line)
-    assert kinds.count("status") == data.count(bytes([P.RT_STATUS])), out
-    assert kinds.count("banner") == data.count(bytes([P.RT_RESET])), out
-    cont = frame(data, False)
-    views = [cont, frame(data, True)] if P.RT_RESET in data else [cont]
-    hi = max(len(v) for v in views)
-    if at_reset is None:
-        lo = len(real(cont))
-    else:
-        # a reset voids the lines not answered yet; those completed after the last one must
-        # all be answered, on top of the finals that were out before it
-        last = data.rindex(bytes([P.RT_RESET]))
-        lo = at_reset + min(len([x for x in real(v) if x[3] > last]) for v in views)
-    exact = lo == hi and at_reset is None
-    event("final lines: exact count" if exact else "final lines: bounded (reset or CR LF after a bad line)")
-    assert lo <= len(fin) <= hi, ("final lines", len(fin), "expected", lo, hi, data, out)
+    assert kinds.count("status") == data.count(bytes([proto.RT_STATUS])), out
+    assert kinds.count("banner") == data.count(bytes([proto.RT_RESET])), out
+    lines = frame(data)
     if refused is not None:
-        assert len(cont) == len(refused) and all(x[0] == "line" for x in cont), (cont, refused)
-    # which lines may have moved the arm
-    if exact:
-        for i, (x, f) in enumerate(zip(cont, fin)):
-            if x[0] == "long":
-                assert f.startswith("error:%d " % P.E_LINE_TOO_LONG), (x, f)
-            elif x[0] == "bad":
-                assert f.startswith("error:%d " % P.E_BAD_BYTE), (x, f)
-            elif refused is not None and refused[i]:
-                assert f.startswith("error:"), ("a line refused by construction was accepted", x[1], f, out)
-        movers = [x[1] for i, (x, f) in enumerate(zip(cont, fin))
-                  if f == "ok" and may_move(x[1]) and not (refused and refused[i])]
-    else:
-        movers = [x[1] for v in views for i, x in enumerate(v)
-                  if may_move(x[1]) and not (refused and refused[i])]
+        assert len(lines) == len(refused) and all(x[0] == "line" for x in lines), (lines, refused)
+        refused = dict((x[2], rf) for x, rf in zip(lines, refused))
+    got = answered(lines, resets)
+    event("final lines: every line answered" if len(got) == len(lines) else "final lines: a reset voided some")
+    assert len(fin) == len(got), ("final lines", len(fin), "expected", len(got), data, out)
+    movers = []
+    for x, f in zip(got, fin):
+        if x[0] == "long":
+            assert f.startswith("error:%d " % proto.E_LINE_TOO_LONG), (x, f)
+        elif x[0] == "bad":
+            assert f.startswith("error:%d " % proto.E_BAD_BYTE), (x, f)
+        elif refused is not None and refused[x[2]]:
+            assert f.startswith("error:"), ("a line refused by construction was accepted", x[1], f, out)
+        elif f == "ok" and may_move(x[1]):
+            movers.append(x[1])
     if not movers:
         r.cycles(10)
         # 0x18 takes the estimate as the new command: the same pose up to float round-off
         # (servos) and the encoder's resolution (l2)
-        assert_not_moved(r, before, reset=P.RT_RESET in data, why=out)
+        assert_not_moved(r, before, reset=proto.RT_RESET in data, why=out)
         event("checked: nothing moved")
     else:
         event("a motion command was accepted")
-    return out, fin, cont
+    return out, fin, lines
 
 
 # ---------------------------------------------------------------------- strategies
@@ -381,8 +383,7 @@ def shaped_line(draw):
             return [W] + a, True
         if wrong in ("count", "other"):
             m = draw(st.integers(0, 8).filter(lambda k: k not in ARITY[word]))
-            # HELP takes any arguments today (xfail test below): not refused by construction
-            return [W] + _nums(draw, m), word != "HELP"
+            return [W] + _nums(draw, m), True
         return [W] + a, False
     if word in ("JOG", "JOGV"):
         axis = draw(case(draw(st.sampled_from(JOG_AXES))))
@@ -462,10 +463,10 @@ def command_stream(draw, motion=True):
 # ---------------------------------------------------------------------- the fuzz tests
 def test_strategy_numbers_are_what_they_say():
     for t in BAD_NUMS:
-        with pytest.raises(P.ProtocolError):
-            P.parse_number(t)
+        with pytest.raises(proto.ProtocolError):
+            proto.parse_number(t)
     for t in GOOD_NUMS:
-        P.parse_number(t)
+        proto.parse_number(t)
     assert all(t.upper() not in commands_axes() for t in BAD_AXES)
 
 
@@ -514,7 +515,7 @@ def test_command_lines_one_final_each_and_move_only_when_accepted(stream, cut, w
 def test_line_too_long_at_every_length_one_error():
     r = boot_at_start("fz_long")
     try:
-        for n in (P.LINE_MAX - 1, P.LINE_MAX, P.LINE_MAX + 1, 200, 1000):
+        for n in (proto.LINE_MAX - 1, proto.LINE_MAX, proto.LINE_MAX + 1, 200, 1000):
             for term in (b"\n", b"\r"):
                 r.take()
                 before = snapshot(r)
@@ -525,13 +526,13 @@ def test_line_too_long_at_every_length_one_error():
                 out = r.take()
                 fin = finals_of(out)
                 assert len(fin) == 1, (n, out)
-                if n <= P.LINE_MAX:
+                if n <= proto.LINE_MAX:
                     assert fin == ["ok"], (n, out)     # the spaces are no harm: the move is valid
                     r.wait_idle(10)
                     r.cmd("MOVEJ %g %g %g %g %g %g" % START)
                     r.wait_idle(10)
                 else:
-                    assert fin[0].startswith("error:%d " % P.E_LINE_TOO_LONG), (n, out)
+                    assert fin[0].startswith("error:%d " % proto.E_LINE_TOO_LONG), (n, out)
                     assert_not_moved(r, before, why=n)
     finally:
         r.close()
@@ -625,9 +626,9 @@ def test_long_line_plans_in_slices_status_every_cycle(monkeypatch):
             statuses += 1
             assert len(per_step) < 100
         assert finals == ["ok"], finals
-        assert max(per_step) <= app_mod.PLAN_POINTS, per_step
+        assert max(per_step) <= planner.PLAN_POINTS, per_step
         assert sum(per_step) >= ln.n - 1
-        need = -(-(ln.n - 1) // app_mod.PLAN_POINTS)
+        need = -(-(ln.n - 1) // planner.PLAN_POINTS)
         assert len(per_step) >= need, (len(per_step), need)
         assert statuses == len(per_step)
         # the ok came when the verdict was in; then it runs, a point per cycle or so
@@ -663,7 +664,7 @@ def test_hold_while_a_long_line_plans_holds_it_after_planning(monkeypatch):
         for _ in range(60):
             c.reset()
             r.cycles(1)
-            assert c.planned <= app_mod.PLAN_POINTS
+            assert c.planned <= planner.PLAN_POINTS
             out += r.take()
             assert r.app.q_cmd == q_held
         assert out == ["ok"], out                          # planned and queued, not moving
@@ -727,7 +728,7 @@ def test_a_line_queued_behind_a_running_line_keeps_the_bound(monkeypatch):
         for _ in range(1500):
             c.reset()
             r.cycles(1)
-            assert c.planned <= app_mod.PLAN_POINTS, c.planned
+            assert c.planned <= planner.PLAN_POINTS, c.planned
             assert c.played <= 3, c.played
             r.send(b"?")
             out = r.take()
@@ -772,7 +773,7 @@ def test_soft_reset_drops_lines_held_while_a_line_planned():
     try:
         r.send(_line_to(r, QB) + "\nMOVEJ 40 0 0 0 30 0\n")
         r.cycles(1)
-        assert r.app.job is not None and r.app.rx_tail > r.app.rx_head
+        assert r.app.job is not None and r.app.receiver.held()
         q0 = r.app.q_cmd
         r.send(b"\x18")
         r.send(b"?")
@@ -792,7 +793,7 @@ def test_line_to_a_huge_finite_target_is_refused_not_an_internal_error():
         for line in ("LINE 1e200 0 0", "LINE 0 1e200 48", "LINE 0 118 -1e300"):
             out = r.cmd(line)
             assert len(finals_of(out)) == 1 and out[-1].startswith("error:"), (line, out)
-            assert not out[-1].startswith("error:%d " % P.E_INTERNAL), (line, out)
+            assert not out[-1].startswith("error:%d " % proto.E_INTERNAL), (line, out)
     finally:
         r.close()
 
@@ -810,7 +811,7 @@ def test_help_with_arguments_is_an_argument_count_error():
     r = boot_at_start("fz_help")
     try:
         out = r.cmd("HELP 1 2 3")
-        assert out[-1].startswith("error:%d " % P.E_ARG_COUNT), out[-3:]
+        assert out[-1].startswith("error:%d " % proto.E_ARG_COUNT), out[-3:]
     finally:
         r.close()
 
@@ -822,7 +823,7 @@ def test_a_move_beyond_a_servos_calibrated_range_never_raises_out_of_the_loop():
             assert r.cmd("CAL q4 -10 500 10 2500") == ["ok"]
             r.cmd(line)
             for _ in range(150):
-                r.cycles(1)                              # raises ValueError today
+                r.cycles(1)
                 assert abs(r.app.servos["q4"].target) <= 10.0 + 1e-6
         finally:
             r.close()
@@ -854,12 +855,14 @@ NATIVE = [("HOME", []), ("MOVEJ", [_q(i) for i in range(6)]), ("MOVEP", ["%g" % 
           ("JOG {axis}", ["0.5"]), ("JOGV {axis}", ["1"]), ("IK", ["%g" % v for v in TOOL]),
           ("FK", [_q(i) for i in range(6)]), ("JAC", [_q(i) for i in range(6)]), ("TORQUE", ["1", "2", "3"]),
           ("TORQUE", ["1", "2", "3", "0.1", "0.2", "0.3"]), ("SPEED", ["50"]), ("PAYLOAD", ["0.1"]),
-          ("PULSE q3", ["1500"]), ("CAL q3", ["-90", "600", "90", "2400"]), ("CAL q4", ["-90", "500", "90", "2500", "1"]),
-          ("TASK SET x", [_q(i) for i in range(6)])]
-GCODE = [("G0 X{} Y{} Z{} A{} B{} C{}", ["%.3f" % v for v in TOOL]), ("G1 X{} Y{} Z{} F{}", ["%.3f" % v for v in TOOL[:3]] + ["600"]),
+          ("PULSE q3", ["1500"]), ("CAL q3", ["-90", "600", "90", "2400"]),
+          ("CAL q4", ["-90", "500", "90", "2500", "1"]), ("TASK SET x", [_q(i) for i in range(6)])]
+GCODE = [("G0 X{} Y{} Z{} A{} B{} C{}", ["%.3f" % v for v in TOOL]),
+         ("G1 X{} Y{} Z{} F{}", ["%.3f" % v for v in TOOL[:3]] + ["600"]),
          ("G91 G0 Z{}", ["1"]), ("G20 G0 X{}", ["-0.54"]), ("G4 P{}", ["0.1"]), ("G{}", ["90"]), ("M{}", ["5"]),
          ("N{} G4 P0", ["10"]), ("S{}", ["100"]), ("T{}", ["1"]), ("G1 F{}", ["100"]),
-         ("$J=G91 X{} F100", ["1"]), ("$J=G91 Y1 F{}", ["100"]), ("$J=G90 X{} Y{} Z{} F200", ["%.3f" % v for v in TOOL[:3]])]
+         ("$J=G91 X{} F100", ["1"]), ("$J=G91 Y1 F{}", ["100"]),
+         ("$J=G90 X{} Y{} Z{} F200", ["%.3f" % v for v in TOOL[:3]])]
 
 
 @st.composite
@@ -885,7 +888,7 @@ def extreme_line(draw):
 
 
 def assert_no_internal_error(out):
-    bad = [s for s in out if s.startswith("error:%d " % P.E_INTERNAL) or s == "ALARM:%d" % P.A_INTERNAL]
+    bad = [s for s in out if s.startswith("error:%d " % proto.E_INTERNAL) or s == "ALARM:%d" % proto.A_INTERNAL]
     assert not bad, out
 
 
@@ -895,9 +898,8 @@ def test_extreme_numbers_in_every_command_keep_the_loop_alive(lines, cut, wait):
     r = boot_at_start("fz_extreme")
     try:
         data = b"".join(t.encode() + b"\n" for t, _ in lines)
-        fits = all(len(t) <= P.LINE_MAX for t, _ in lines)      # else error:11, no refused list
+        fits = all(len(t) <= proto.LINE_MAX for t, _ in lines)      # else error:11, no refused list
         out, fin, _ = check_stream(r, data, cut, wait, [rf for _, rf in lines] if fits else None)
-        assert_no_internal_error(out)
         r.send(b"\x85~")
         r.cycles(200)
         out = r.cmd("FK 0 0 0 0 0 0", wait=30)
@@ -940,7 +942,7 @@ def test_a_jog_beyond_the_travel_is_refused_and_nothing_moves():
                      "JOG TX 3.4028235e38", "JOG J2 30", "JOG Z 100", "$J=G91 X1000000 F100"):
             before = snapshot(r)
             out = r.cmd(line)
-            assert out == [x for x in out if x.startswith("error:%d " % P.E_TRAVEL)] and len(out) == 1, (line, out)
+            assert out == [x for x in out if x.startswith("error:%d " % proto.E_TRAVEL)] and len(out) == 1, (line, out)
             r.cycles(20)
             assert_not_moved(r, before, why=line)
             assert r.status()["state"] == "Idle"

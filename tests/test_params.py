@@ -196,9 +196,8 @@ def test_joint_min_max_swapped_or_equal(i: int) -> None:
 
 
 def test_servo_calibration_min_max_pulse_swapped() -> None:
-    cal = SHIPPED.get("servo_calibration")
-    if not cal:
-        pytest.skip("no servo_calibration section")
+    cal = SHIPPED["servo_calibration"]
+    assert sorted(cal) == ["q1", "q3", "q4", "q5", "q6"], sorted(cal)     # every servo calibrated
     for name in cal:
         d = copy.deepcopy(SHIPPED)
         c = d["servo_calibration"][name]

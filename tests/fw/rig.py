@@ -185,7 +185,7 @@ class Rig:
         while t < limit:
             self.cycles(5)
             t += 0.1
-            if self.app.state == "Idle" and self.app.idle() and self.app._settled():
+            if self.app.state == "Idle" and self.app.idle() and self.app.executor.settled():
                 return t
         raise AssertionError("not idle after %g s: %s" % (limit, self.app.status()))
 

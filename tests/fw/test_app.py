@@ -244,8 +244,8 @@ def test_hold_stops_a_continuous_jog_within_two_cycles():
 
 def test_feed_override_scales_a_line_once():
     # a 20 mm LINE at the default 1200 mm/min takes 1.1 s; with the override at 50 % it
-    # moves at 10 mm/s (the override used to be applied when the line was queued and again
-    # as it played), and its ramps keep the configured acceleration
+    # moves at 10 mm/s (the override applies once, as it plays), and its ramps keep the
+    # configured acceleration
     r = Rig("override")
     r.cmd("MOVEJ 0 0 0 0 30 0")
     r.wait_idle(10)
@@ -531,17 +531,27 @@ def test_the_rig_flash_is_a_temporary_folder_that_cleanup_removes():
 
 def test_a_broken_gcode_module_is_reported_at_boot_not_hidden():
     import sys
-    saved = sys.modules.get("gcode")
-    sys.modules["gcode"] = None                   # present, but its import does not give a module
+
+    import rig
+    folder = rig.folder_of("gcode_broken_src")
+    rig.wipe(folder)
+    import os
+    os.mkdir(folder)
+    with open(folder + "/gcode.py", "w") as f:
+        f.write("import no_such_module_in_this_build\n")     # gcode.py is there, its import fails
+    saved = sys.modules.pop("gcode", None)
+    sys.path.insert(0, folder)
     try:
         r = Rig("gcode_broken")
     finally:
-        if saved is None:
-            del sys.modules["gcode"]
-        else:
+        sys.path.remove(folder)
+        sys.modules.pop("gcode", None)
+        if saved is not None:
             sys.modules["gcode"] = saved
+        rig.wipe(folder)
     out = r.take()
-    assert [s for s in out if s.startswith("[MSG:G-code off: ")], out
+    msg = [s for s in out if s.startswith("[MSG:G-code off: ")]     # ImportError (CPython: a subclass)
+    assert msg and "no_such_module_in_this_build" in msg[0], out
     assert r.app.gcode is None
     assert r.cmd("G0 X0")[-1].startswith("error:20 ")
     r.close()
@@ -576,3 +586,29 @@ def test_line_planning_keeps_to_its_time_budget_per_cycle():
     fast = _cycles_to_plan(None)
     slow = _cycles_to_plan((slow_us, lambda a, b: a - b))
     assert fast == 3 and slow == 11, (fast, slow)
+
+
+def test_soft_reset_drops_the_partial_line():
+    r = _at_30("reset_partial")
+    q = r.app.q_cmd
+    r.send(b"MOVEJ 40 0 0 0 30 0")                # no end of line yet
+    r.send(b"\x18")
+    r.take()
+    r.send(b"\n")                                 # ends an empty line: the MOVEJ is gone
+    assert r.take() == ["ok"]
+    r.send(b"FK 0 0 0\x18 0 0 0\n")               # what came before 0x18 is no part of the line
+    out = r.take()
+    assert out[-1].startswith("error:") and not [s for s in out if s.startswith("[FK:")], out
+    r.cycles(20)
+    assert r.app.q_cmd == q and r.app.queue == [] and r.app.motion is None
+    r.close()
+
+
+def test_a_calibration_with_an_absurd_angle_is_refused():
+    r = Rig("cal_range")
+    old = dict(r.app.servos["q3"].cal)
+    for line in ("CAL q3 -1e38 600 90 2400", "CAL q3 -90 600 200 2400", "CAL q3 -90 600 90 2400 100"):
+        assert r.cmd(line)[-1].startswith("error:59 "), line
+        assert r.app.servos["q3"].cal == old
+    assert r.cmd("CAL q3 -90 600 90 2400") == ["ok"]
+    r.close()

@@ -1,76 +1,76 @@
 # test_protocol.py - line framing, realtime bytes, number parsing, error lines (both interpreters).
-import protocol as P
+import protocol as proto
 from fwtest import raises
 
 
 def feed(fr, data):
     out = []
     for b in data:
-        if P.is_realtime(b):
+        if proto.is_realtime(b):
             out.append(("rt", b))
             continue
         r = fr.push(b)
-        if r == P.LINE:
+        if r == proto.LINE:
             out.append(("line", fr.line()))
-        elif r != P.NOTHING:
+        elif r != proto.NOTHING:
             out.append(("err", r))
     return out
 
 
 def test_terminators_each_end_a_line_once():
-    fr = P.Framer()
+    fr = proto.Framer()
     assert feed(fr, b"A\nB\rC\r\nD\n") == [("line", "A"), ("line", "B"), ("line", "C"), ("line", "D")]
     assert feed(fr, b"\r\n\r\n") == [("line", ""), ("line", "")]
 
 
 def test_realtime_bytes_picked_out_mid_line():
-    fr = P.Framer()
+    fr = proto.Framer()
     got = feed(fr, b"MOV?EJ 1!\x85 2~\x18\n")
     assert got == [("rt", 0x3F), ("rt", 0x21), ("rt", 0x85), ("rt", 0x7E), ("rt", 0x18),
                    ("line", "MOVEJ 1 2")]
 
 
 def test_line_of_127_bytes_passes_128_is_dropped_once():
-    fr = P.Framer()
+    fr = proto.Framer()
     ok = b"A" * 127
     assert feed(fr, ok + b"\n") == [("line", "A" * 127)]
-    assert feed(fr, b"B" * 128 + b"C" * 300 + b"\n") == [("err", P.TOO_LONG)]
+    assert feed(fr, b"B" * 128 + b"C" * 300 + b"\n") == [("err", proto.TOO_LONG)]
     assert feed(fr, b"FK\n") == [("line", "FK")]
 
 
 def test_control_and_non_ascii_bytes_flag_the_line():
-    fr = P.Framer()
-    assert feed(fr, b"FK \x01 1\n") == [("err", P.BAD_BYTE)]
+    fr = proto.Framer()
+    assert feed(fr, b"FK \x01 1\n") == [("err", proto.BAD_BYTE)]
     assert fr.last_bad == 1
-    assert feed(fr, b"FK \xc3\xa9\n") == [("err", P.BAD_BYTE)]
+    assert feed(fr, b"FK \xc3\xa9\n") == [("err", proto.BAD_BYTE)]
     assert feed(fr, b"FK\t1\n") == [("line", "FK 1")]
-    assert feed(fr, b"\x7f\n") == [("err", P.BAD_BYTE)]
+    assert feed(fr, b"\x7f\n") == [("err", proto.BAD_BYTE)]
 
 
 def test_parse_number():
-    assert P.parse_number("-.5") == -0.5
-    assert P.parse_number("5.") == 5.0
-    assert P.parse_number("+1e2") == 100.0
+    assert proto.parse_number("-.5") == -0.5
+    assert proto.parse_number("5.") == 5.0
+    assert proto.parse_number("+1e2") == 100.0
     for bad in ("", "nan", "inf", "-inf", "infinity", "1e999", "1_0", "0x10", "1e", "--1", "1.2.3", "abc"):
-        e = raises(P.ProtocolError, P.parse_number, bad)
-        assert e.code == P.E_BAD_NUMBER, bad
+        e = raises(proto.ProtocolError, proto.parse_number, bad)
+        assert e.code == proto.E_BAD_NUMBER, bad
 
 
 def test_parse_numbers_counts():
-    assert P.parse_numbers(["1", "2"], 2) == [1.0, 2.0]
-    e = raises(P.ProtocolError, P.parse_numbers, ["1"], 2)
-    assert e.code == P.E_ARG_COUNT and "expected 2 numbers, got 1" in e.text
-    e = raises(P.ProtocolError, P.parse_numbers, ["1"] * 7, 3, 6)
-    assert e.code == P.E_ARG_COUNT
+    assert proto.parse_numbers(["1", "2"], 2) == [1.0, 2.0]
+    e = raises(proto.ProtocolError, proto.parse_numbers, ["1"], 2)
+    assert e.code == proto.E_ARG_COUNT and "expected 2 numbers, got 1" in e.text
+    e = raises(proto.ProtocolError, proto.parse_numbers, ["1"] * 7, 3, 6)
+    assert e.code == proto.E_ARG_COUNT
 
 
 def test_error_lines_and_tables():
-    assert P.error_line(P.E_UNKNOWN_COMMAND, "'FOO'") == "error:50 unknown command: 'FOO'"
-    assert P.error_line(P.E_LINE_TOO_LONG) == "error:11 line too long"
-    for code in P.ERRORS:
+    assert proto.error_line(proto.E_UNKNOWN_COMMAND, "'FOO'") == "error:50 unknown command: 'FOO'"
+    assert proto.error_line(proto.E_LINE_TOO_LONG) == "error:11 line too long"
+    for code in proto.ERRORS:
         assert 0 < code < 100
-    assert P.E_TRAVEL == 15 and P.E_BAD_JOG == 16 and P.E_UNSUPPORTED == 20   # GRBL's numbers
+    assert proto.E_TRAVEL == 15 and proto.E_BAD_JOG == 16 and proto.E_UNSUPPORTED == 20   # GRBL's numbers
 
 
 def test_fmt3():
-    assert P.fmt3((1.0, -0.0001, 2.5)) == "1.000,0.000,2.500"
+    assert proto.fmt3((1.0, -0.0001, 2.5)) == "1.000,0.000,2.500"
