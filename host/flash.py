@@ -405,7 +405,8 @@ def wait_status(port: str, timeout: float = 20.0, progress: Progress = None) -> 
                     text = line.strip(b"\r ").decode(errors="replace")
                     if text.startswith("<"):
                         return text
-                if buf.endswith(b">>> ") and b"Traceback" in seen:
+                # at the REPL: its prompt, then the echo of the `?`s sent since
+                if re.search(rb">>> \?*$", buf) and b"Traceback" in seen:
                     raise FlashError("the firmware stopped with an error: " + _last_error(seen))
         except (serial.SerialException, OSError):
             time.sleep(0.2)     # the port went away (USB reset): open it again

@@ -35,6 +35,8 @@ import time
 from pathlib import Path
 from typing import IO, Sequence
 
+from host.ttygate import InputGate
+
 ROOT = Path(__file__).resolve().parent.parent
 FIRMWARE = ROOT / "firmware"
 SIM = ROOT / "sim"
@@ -204,8 +206,8 @@ class VirtualBoard:
         self._raw = False            # the child is in the raw REPL
         self._boot: bytes | None = None   # keys to type at the first prompt (output hidden)
         self._boot_echo = False
-        self._hold_until = 0.0       # input held until the child's tty raises SIGINT again
-        self._isig_seen = 0.0
+        self._gate: InputGate | None = None   # when the child may take input (host/ttygate.py)
+        self._allow = False          # it may take input now
         self._boot_buf = b""
         self._last_cr = False        # the last byte sent to the user was \r (LF -> CRLF state)
         self._restart_at: float | None = None
@@ -306,6 +308,7 @@ class VirtualBoard:
             os.close(slave)
         os.set_blocking(master, False)
         self.child_fd = master
+        self._gate = InputGate(self.child.pid, master)
         self._started = time.monotonic()
         self._fed = False            # the user sent it something (so it may exit on request)
         self._raw = False
@@ -319,7 +322,6 @@ class VirtualBoard:
         else:
             self._boot = None
         self._boot_echo = False
-        self._hold_until = 0.0
         self._boot_buf = b""
         self._tail = b""
         log.info("MicroPython started (pid %d): %s", self.child.pid,
@@ -347,6 +349,7 @@ class VirtualBoard:
         if self.child_fd >= 0:
             os.close(self.child_fd)
             self.child_fd = -1
+        self._gate = None
 
     def _child_exited(self) -> None:
         """The child's side of its pty closed: reap it and schedule the reset it asked for."""
@@ -381,6 +384,8 @@ class VirtualBoard:
                 del self._out[:len(self._out) - OUT_MAX]
 
     def _from_child(self, data: bytes) -> None:
+        if self._gate is not None:
+            self._gate.output(data)
         if self._boot is not None:
             data = self._booting(data)
         if not data:
@@ -405,7 +410,9 @@ class VirtualBoard:
                 self._boot_buf = self._boot_buf[-256:]
                 return b""
             self._boot_buf = self._boot_buf[i + len(PROMPT):]
-            os.write(self.child_fd, self._boot)
+            self._gate.write(self._boot)
+            if self._boot == RUN_MAIN:               # input waits until main.py runs
+                self._gate.hold_until_running(time.monotonic())
             if self._boot != RUN_MAIN:          # Ctrl-A: the raw REPL banner is for the user
                 self._boot = None
                 data, self._boot_buf = self._boot_buf, b""
@@ -416,9 +423,6 @@ class VirtualBoard:
             return b""
         data = self._boot_buf[i + 2:]
         self._boot, self._boot_buf, self._boot_echo = None, b"", False
-        # input typed meanwhile waits until main.py really runs: a Ctrl-C that reaches the
-        # tty before MicroPython turns SIGINT back on would be a plain byte to the firmware
-        self._hold_until = time.monotonic() + 2.0
         return data
 
     def _crlf(self, data: bytes) -> bytes:
@@ -471,11 +475,10 @@ class VirtualBoard:
             self._user_state()
             poll = select.poll()
             poll.register(self._wake_r, select.POLLIN)
-            holding = self._holding(now)
+            self._allow = bool(self._in and self._boot is None and self._gate is not None
+                               and self._gate.ready(now))
             if self.child_fd >= 0:
-                ev = select.POLLIN
-                if self._in and self._boot is None and not holding:
-                    ev |= select.POLLOUT
+                ev = select.POLLIN | (select.POLLOUT if self._allow else 0)
                 poll.register(self.child_fd, ev)
             if self.connected:
                 ev = select.POLLIN if len(self._in) < IN_MAX else 0
@@ -483,12 +486,10 @@ class VirtualBoard:
                     ev |= select.POLLOUT
                 poll.register(self.user_fd, ev)
             timeout = 50 if not self.connected else 500
-            if holding:
-                timeout = 10             # look at the child's tty again soon
+            if self._in and not self._allow and self.child_fd >= 0:
+                timeout = 2              # input waits for the child: look again soon
             if self._restart_at is not None:
                 timeout = max(0, min(timeout, int((self._restart_at - now) * 1000) + 1))
-            if holding:
-                timeout = 5
             try:
                 events = poll.poll(timeout)
             except InterruptedError:  # pragma: no cover - PEP 475 retries
@@ -503,28 +504,6 @@ class VirtualBoard:
                     self._child_events(ev)
                 elif fd == self.user_fd:
                     self._user_events(ev)
-
-    def _holding(self, now: float) -> bool:
-        if not self._hold_until:
-            return False
-        try:   # on Linux the master reads the slave's termios: ISIG is on while code runs
-            isig = termios.tcgetattr(self.child_fd)[3] & termios.ISIG
-        except (termios.error, OSError):
-            isig = True
-        if now > self._hold_until:
-            self._hold_until = 0.0
-            self._isig_seen = 0.0
-            return False
-        if isig:
-            # ISIG comes back a moment before MicroPython's SIGINT handler is in place: a
-            # Ctrl-C in that gap was lost about once in twelve resets. Hold 50 ms more.
-            if not self._isig_seen:
-                self._isig_seen = now
-            elif now - self._isig_seen >= 0.05:
-                self._hold_until = 0.0
-                self._isig_seen = 0.0
-                return False
-        return True
 
     def _child_events(self, ev: int) -> None:
         if ev & (select.POLLIN | select.POLLHUP | select.POLLERR):
@@ -541,9 +520,9 @@ class VirtualBoard:
                     self._child_exited()
                     return
                 self._from_child(data)
-        if ev & select.POLLOUT and self._in and self.child_fd >= 0:
+        if ev & select.POLLOUT and self._allow and self.child_fd >= 0:
             try:
-                n = os.write(self.child_fd, bytes(self._in[:IN_MAX]))
+                n = self._gate.write(bytes(self._in[:IN_MAX]))
                 del self._in[:n]
                 self._fed = True
             except BlockingIOError:

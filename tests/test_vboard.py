@@ -237,12 +237,19 @@ def test_resets_restart_main_on_the_same_port(board):
     assert board.proc.poll() is None and os.path.exists(port)
 
 
-def test_mpremote_right_after_a_reset(board):
-    """Its Ctrl-C comes while main.py is starting: it must still interrupt main.py (it did not,
-    3 times in 10, when the bytes reached MicroPython before it turned SIGINT back on)."""
-    for _ in range(4):
-        mpremote(board.port, "reset")
-        assert mpremote(board.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+def test_mpremote_right_after_a_reset(tmp_path):
+    """Its Ctrl-C comes while the board resets (or just before): it must interrupt the old
+    firmware or the new one, never kill MicroPython in a moment its SIGINT handler is off
+    ("exited (status -2)"), which sent the input behind it to the dying process (it failed
+    12 times in 15; host/ttygate.py)."""
+    log = tmp_path / "vboard.log"
+    with open(log, "w") as err, VBoardProcess(flash=standin_flash(tmp_path / "flash"),
+                                              stderr=err, verbose=True) as vb:
+        for _ in range(10):
+            mpremote(vb.port, "reset")
+            assert mpremote(vb.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+    text = log.read_text()
+    assert text.count("hard reset") >= 1 and "status -2" not in text, text
 
 
 def board_flash(vb: VBoardProcess) -> str:
