@@ -4,7 +4,6 @@ from __future__ import annotations
 import argparse
 import copy
 import math
-import os
 import sys
 from typing import Any
 
@@ -13,16 +12,13 @@ import rigm
 import rotation
 import statics
 import trajectory
-from host.cliutil import UsageError, emit, finite, load_params, positive, positive_int, r, rpy_pose
+from host.cliutil import (UsageError, bounded, emit, finite, load_params, output_path, positive,
+                          positive_int, r, rpy_pose)
 
 DEG = math.pi / 180.0
-
-
-def nonneg(text: str) -> float:
-    v = finite(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return v
+MAX_LOAD_KG = 1000.0          # far past any servo; beyond it the torques overflow nothing
+MAX_WRENCH = 1e6              # N, N m
+MAX_SAMPLES = 1_000_000       # workspace: a few minutes (100 000 take 10-35 s on 2 cores)
 
 
 def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -> None:
@@ -33,9 +29,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("q", nargs="*", type=finite, metavar="Q1 L2 Q3 Q4 Q5 Q6",
                    help="joint values: degrees, l2 in mm")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--load-kg", type=nonneg, metavar="M",
+    g.add_argument("--load-kg", type=bounded(0.0, MAX_LOAD_KG, "kg"), metavar="M",
                    help="point mass at the tool, kg (default: payload_kg of the parameters)")
-    g.add_argument("--force", nargs="+", type=finite, metavar="F",
+    g.add_argument("--force", nargs="+", type=bounded(-MAX_WRENCH, MAX_WRENCH), metavar="F",
                    help="FX FY FZ [MX MY MZ]: force (N) and moment (N m) applied to the tool "
                         "by the environment, base frame (a hanging 0.2 kg is 0 0 -1.962)")
     p.set_defaults(func=cmd_torque)
@@ -75,10 +71,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                        description="Volume of the tool positions reachable within the joint "
                                    "limits (hit-or-miss Monte Carlo, 95 %% CI), with a picture.")
     p.add_argument("--samples", type=positive_int, default=20000, metavar="N",
-                   help="sample points (default 20000)")
+                   help=f"sample points (default 20000, at most {MAX_SAMPLES})")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--plot", metavar="FILE.png", help="save a picture of the workspace")
-    p.add_argument("--plot-step", type=positive, default=2.0, metavar="MM",
+    p.add_argument("--plot-step", type=bounded(0.5, 100.0, "mm"), default=2.0, metavar="MM",
                    help="grid step of the picture's two slices (default 2 mm)")
     p.add_argument("--report-limits", action="store_true",
                    help="the report's limits instead: l2 as in the parameters, revolute joints "
@@ -101,6 +97,27 @@ def _six(values: list[float], what: str) -> list[float]:
 
 def _user(arm: kinematics.Arm, q: tuple) -> list[float]:
     return [r(v) for v in arm.to_user(q)]
+
+
+def _start_problem(arm: kinematics.Arm, q0: tuple) -> str:
+    """'' when the start configuration is inside the limits, else why not."""
+    j = arm.limit_violation(q0)
+    if j < 0:
+        return ""
+    v = arm.to_user(q0)[j]
+    unit = "mm" if j == 1 else "deg"
+    return (f"the start is outside the limits: {arm.names[j]} = {v:g} {unit}, limits "
+            f"[{arm.to_user(arm.lo)[j]:g}, {arm.to_user(arm.hi)[j]:g}] {unit}")
+
+
+def _refuse(args: argparse.Namespace, status: str, reason: str, **extra: Any) -> int:
+    """A plan refused before anything is computed along it: exit 1 with the reason."""
+    reason = f"{args.command} refused: {reason}"
+    if args.json:
+        emit({"ok": False, "converged": False, "status": status, "reason": reason, **extra})
+    else:
+        print(reason)
+    return 1
 
 
 # ---------------------------------------------------------------- torque
@@ -151,6 +168,14 @@ def cmd_line(args: argparse.Namespace) -> int:
     R, p = rpy_pose(args.to)
     if args.points is not None and args.points < 2:
         raise UsageError("--points must be at least 2 (start and end)")
+    # refused at once, as ik refuses, before a single point is planned towards it
+    problem = _start_problem(arm, q0)
+    if problem:
+        return _refuse(args, "limit:" + arm.names[arm.limit_violation(q0)], problem,
+                       at_mm=0.0, at_point=0)
+    if not arm.ik(R, p):
+        return _refuse(args, "unreachable", "the end pose is " + arm.why(R, p), at_mm=0.0,
+                       at_point=0)
     line = trajectory.Line(arm, q0, R, p, step_mm=args.step_mm, step_rad=args.step_deg * DEG,
                            points=args.points or 0)
     if not line.ok:
@@ -193,6 +218,14 @@ def cmd_rigm(args: argparse.Namespace) -> int:
             raise UsageError(f"--to takes X Y Z ROLL PITCH YAW (6 numbers; X Y Z alone needs "
                              f"--position-only), got {n}")
         R, p = rpy_pose(args.to)
+    problem = _start_problem(arm, q0)
+    if problem:
+        return _refuse(args, "limit:" + arm.names[arm.limit_violation(q0)], problem)
+    if R is not None and not arm.ik(R, p):
+        return _refuse(args, "unreachable", "the end pose is " + arm.why(R, p))
+    if R is None and not _point_reachable(arm, p):
+        return _refuse(args, "unreachable", "the target point (%g, %g, %g) mm is out of reach "
+                       "within the joint limits" % p)
     stats: list = []
     q, status = rigm.solve(arm, R, p, q0, position_only=args.position_only,
                            tol_mm=args.tol_mm, tol_rad=args.tol_deg * DEG,
@@ -211,15 +244,24 @@ def cmd_rigm(args: argparse.Namespace) -> int:
     return 0 if out["converged"] else 1
 
 
+def _point_reachable(arm: kinematics.Arm, p: tuple) -> bool:
+    import numpy as np
+
+    from host import workspace
+    with np.errstate(all="ignore"):      # a point far out overflows on its way to "no"
+        return bool(workspace.reachable(workspace.Geometry(arm), np.array([p], dtype=float))[0])
+
+
 # ---------------------------------------------------------------- workspace
 def cmd_workspace(args: argparse.Namespace) -> int:
     from host import workspace
 
     params, arm = _arm(args)
+    if args.samples > MAX_SAMPLES:
+        raise UsageError(f"--samples {args.samples} is more than {MAX_SAMPLES} (the 95 % interval "
+                         f"is within 1 % of the volume from about 100000)")
     if args.plot:
-        folder = os.path.dirname(os.path.abspath(args.plot))
-        if not os.path.isdir(folder) or not os.access(folder, os.W_OK):
-            raise UsageError(f"cannot write {args.plot}: no writable folder {folder}")
+        output_path(args.plot)
     limits = "params"
     if args.report_limits:
         p = copy.deepcopy(params)

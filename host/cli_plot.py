@@ -10,11 +10,11 @@ no file), 2 for bad input. matplotlib is imported only when the command runs.
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
-from host.cliutil import UsageError, emit, finite, load_arm, positive, positive_int, r
+from host.cliutil import (UsageError, emit, finite, load_arm, output_path, positive, positive_int, r,
+                          save)
 
 DEFAULT_POSE_PNG = "pose.png"
 DEFAULT_LINE_PNG = "line.png"
@@ -67,22 +67,7 @@ def _check_args(args: argparse.Namespace) -> None:
 
 
 def _output(args: argparse.Namespace) -> Path:
-    out = Path(args.output or (DEFAULT_LINE_PNG if args.line else DEFAULT_POSE_PNG))
-    if out.is_dir():
-        raise UsageError(f"cannot write {out}: it is a directory")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise UsageError(f"cannot write {out}: no directory {parent}")
-    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
-        raise UsageError(f"cannot write {out}: permission denied")
-    return out
-
-
-def _save(write, out: Path) -> None:
-    try:
-        write()
-    except OSError as e:
-        raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
+    return output_path(args.output or (DEFAULT_LINE_PNG if args.line else DEFAULT_POSE_PNG))
 
 
 def _show(plot, fn, *a, **kw) -> None:
@@ -102,7 +87,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if not args.line:
         size = tuple(args.size) if args.size else plot.DEFAULT_POSE_SIZE
         q = tuple(args.q)
-        _save(lambda: plot.save_pose_png(arm, q, out, size=size, dpi=args.dpi, deg=True,
+        save(lambda: plot.save_pose_png(arm, q, out, size=size, dpi=args.dpi, deg=True,
                                          frames=frames), out)
         p, rpy, _ = plot.tool_pose(arm, q, deg=True)
         j = arm.limit_violation(arm.to_internal(q))
@@ -141,7 +126,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
                   "at_mm": r(line.at_mm), "length_mm": r(line.length_mm)})
         sys.stderr.write(f"robotworks plot: {line.reason}\n")
         return 1
-    _save(lambda: plot.plot_line(arm, qs, ps, out, size=size, dpi=args.dpi), out)
+    save(lambda: plot.plot_line(arm, qs, ps, out, size=size, dpi=args.dpi), out)
     if args.json:
         emit({"ok": True, "output": str(out), "size": list(size), "points": line.n,
               "length_mm": r(line.length_mm), "angle_deg": r(line.angle_rad / plot.DEG),

@@ -24,7 +24,7 @@ import math
 import sys
 from pathlib import Path
 
-from host.cliutil import UsageError, board_port, emit, load_arm, open_link
+from host.cliutil import UsageError, board_port, emit, load_arm, open_link, output_path, save
 
 log = logging.getLogger("robotworks.tasks")
 
@@ -130,6 +130,8 @@ def cmd_tasks(args: argparse.Namespace) -> int:
                 "play": "two or more task names"}[act]
         raise UsageError(f"tasks {act} takes {what}")
     new = read_task_file(args.args[0], arm) if act == "import" else None
+    if act == "export":
+        output_path(args.args[0])            # before the board is asked anything
     with board_port(args, "tasks") as (port, virtual):
         link = open_link(port, args.baud, virtual, lambda m: log.info("%s", m))
         try:
@@ -165,8 +167,8 @@ def _run(args, act: str, arm, link, new) -> int:
         path = Path(args.args[0])
         tmp = path.with_name(path.name + ".tmp")
         body = ",\n".join("  %s: %s" % (json.dumps(n), json.dumps(tasks[n])) for n in sorted(tasks))
-        tmp.write_text('{"schema": 1, "tasks": {\n%s\n}}\n' % body)
-        tmp.replace(path)                     # whole or not at all
+        text = '{"schema": 1, "tasks": {\n%s\n}}\n' % body
+        save(lambda: (tmp.write_text(text), tmp.replace(path)), path)   # whole or not at all
         if args.json:
             emit({"exported": sorted(tasks), "file": str(path)})
         else:

@@ -5,6 +5,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import sys
 import time
@@ -51,6 +52,22 @@ def finite(text: str) -> float:
     return v
 
 
+def bounded(lo: float, hi: float, unit: str = "") -> Callable[[str], float]:
+    """argparse type factory: a finite float in [lo, hi] (a number past what the arm can take
+    is refused here, before it overflows the maths).
+
+    >>> bounded(0, 1000, "kg")("0.2")
+    0.2
+    """
+    def parse(text: str) -> float:
+        v = finite(text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r} is outside [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+        return v
+    parse.__name__ = "number"      # argparse names the type in its messages
+    return parse
+
+
 def positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -91,6 +108,28 @@ def numbers(values: Sequence[Any], count: int, what: str) -> list[float]:
             raise UsageError(f"{what}: item {i + 1} ({v!r}) is not a finite number")
         out.append(float(v))
     return out
+
+
+def output_path(path: str | Path) -> Path:
+    """The file a command will write, checked before any work: UsageError when it cannot be
+    written (a directory, no such folder, no permission)."""
+    out = Path(path)
+    if out.is_dir():
+        raise UsageError(f"cannot write {out}: it is a directory")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"cannot write {out}: no directory {parent}")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise UsageError(f"cannot write {out}: permission denied")
+    return out
+
+
+def save(write: Callable[[], Any], out: Path) -> None:
+    """Run write() (which writes out); an OSError becomes a UsageError naming out."""
+    try:
+        write()
+    except OSError as e:
+        raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
 
 
 def common_options() -> argparse.ArgumentParser:

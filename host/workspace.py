@@ -40,7 +40,7 @@ class Estimate:
     hits: int
     bound_cm3: float
     seed: int | None
-    points: np.ndarray          # the sampled points (mm), shape (samples, 3)
+    points: np.ndarray          # the first sampled points (mm), at most estimate()'s keep, (n, 3)
     reachable: np.ndarray       # bool per point
 
     def as_json(self) -> dict[str, Any]:
@@ -218,21 +218,28 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def estimate(arm: Any, samples: int = 20000, seed: int | None = 0, chunk: int = 400,
-             **kw: Any) -> Estimate:
-    """Monte-Carlo volume (cm^3) of the tool point's reachable set, 95 % CI; seedable."""
+             keep: int = 100_000, **kw: Any) -> Estimate:
+    """Monte-Carlo volume (cm^3) of the tool point's reachable set, 95 % CI; seedable.
+    Memory stays bounded: points are drawn keep at a time and the first keep are kept
+    (Estimate.points, for the picture)."""
     if samples <= 0:
         raise ValueError("samples must be > 0")
     g = Geometry(arm)
     rng = np.random.default_rng(seed)
-    pts = sample_cylinder(g, samples, rng)
-    ok = np.zeros(samples, dtype=bool)
-    for i in range(0, samples, chunk):
-        ok[i:i + chunk] = reachable(g, pts[i:i + chunk], **kw)
-    k = int(ok.sum())
+    hits = 0
+    kept: list[tuple[np.ndarray, np.ndarray]] = []
+    for start in range(0, samples, keep):
+        pts = sample_cylinder(g, min(keep, samples - start), rng)
+        ok = np.zeros(len(pts), dtype=bool)
+        for i in range(0, len(pts), chunk):
+            ok[i:i + chunk] = reachable(g, pts[i:i + chunk], **kw)
+        hits += int(ok.sum())
+        if not kept:
+            kept.append((pts, ok))
     bound = g.bound_mm3 / 1000.0
-    lo, hi = wilson(k, samples)
-    return Estimate(float(bound * k / samples), (float(bound * lo), float(bound * hi)), samples,
-                    k, float(bound), seed, pts, ok)
+    lo, hi = wilson(hits, samples)
+    return Estimate(float(bound * hits / samples), (float(bound * lo), float(bound * hi)), samples,
+                    hits, float(bound), seed, kept[0][0], kept[0][1])
 
 
 def slice_grid(g: Geometry, axis: int, value: float, step: float = 2.0) -> tuple[np.ndarray, ...]:

@@ -95,15 +95,36 @@ def test_line_json_contract(capsys):
 
 
 def test_line_infeasible_exit_1_with_the_reason(capsys):
-    code, out, _ = run(capsys, "line", "--json", "--start", "0", "0", "0", "0", "30", "0",
-                       "--to", "0", "110.765372", "175", "0", "-60", "-90")
+    # a reachable end pose the straight line cannot get to: q4 leaves its limits on the way
+    to = ("--to", "-55.949", "66.493", "9.689", "-125.099", "-3.010", "50.689")
+    code, out, _ = run(capsys, "line", "--json", "--start", "0", "0", "0", "0", "30", "0", *to)
     assert code == 1
     res = json.loads(out)
     assert res["ok"] is False and res["reason"].startswith("line refused: at ")
-    assert 0 < res["at_mm"] < 100
-    code, out, _ = run(capsys, "line", "--start", "0", "0", "0", "0", "30", "0",
-                       "--to", "0", "110.765372", "175", "0", "-60", "-90")
+    assert res["status"] == "limit:q4" and 0 < res["at_mm"] < res["length_mm"]
+    code, out, _ = run(capsys, "line", "--start", "0", "0", "0", "0", "30", "0", *to)
     assert code == 1 and out.startswith("line refused: at ")
+
+
+@pytest.mark.parametrize("x", ["-1e308", "1e38", "400"])
+def test_line_and_rigm_refuse_an_unreachable_target_at_once(capsys, x):
+    """As ik does: no point is planned towards a pose no configuration reaches (1e38 planned
+    58 points first, 1e308 overflowed the point count, rigm divided by zero)."""
+    start = ("--start", "0", "0", "0", "0", "30", "0")
+    for cmd in ("line", "rigm"):
+        code, out, err = run(capsys, cmd, "--json", *start, "--to", x, "100", "90", "0", "-60", "-90")
+        res = json.loads(out)
+        assert code == 1 and not err and res["status"] == "unreachable" and not res["ok"]
+        assert res["reason"].startswith(cmd + " refused: the end pose is out of reach")
+    code, out, err = run(capsys, "rigm", *start, "--to", x, "100", "90", "--position-only")
+    assert code == 1 and not err and out.startswith("rigm refused: the target point")
+
+
+def test_line_and_rigm_refuse_a_start_outside_the_limits(capsys):
+    for cmd in ("line", "rigm"):
+        code, out, _ = run(capsys, cmd, "--start", "0", "1e308", "0", "0", "30", "0",
+                           "--to", "10", "100", "90", "0", "-60", "-90")
+        assert code == 1 and out.startswith(cmd + " refused: the start is outside the limits: l2")
 
 
 # ---------------------------------------------------------------- rigm
@@ -121,12 +142,14 @@ def test_rigm_json(capsys):
 
 
 def test_rigm_not_converged_exit_1(capsys):
-    code, out, _ = run(capsys, "rigm", "--json", "--start", "0", "0", "0", "0", "30", "0",
-                       "--to", "0", "300", "48", "0", "0", "0")
+    # a reachable target, one iteration allowed
+    args = ("--start", "0", "0", "0", "0", "30", "0", "--to", "10", "100", "90", "0", "-60", "-90",
+            "--max-iter", "1")
+    code, out, _ = run(capsys, "rigm", "--json", *args)
     res = json.loads(out)
     assert code == 1 and res["converged"] is False and res["status"] != "converged"
-    code, out, _ = run(capsys, "rigm", "--start", "0", "0", "0", "0", "30", "0",
-                       "--to", "0", "300", "48", "0", "0", "0")
+    assert res["iterations"] == 1
+    code, out, _ = run(capsys, "rigm", *args)
     assert code == 1 and "iterations" in out
 
 
