@@ -44,15 +44,15 @@ def _write(line):
 def boot(path=PARAMS, write=_write):
     """Build the App from the parameter file and the board; None (after saying why) when
     the parameters are bad: nothing is started, no output is driven."""
+    import board as _board
     try:
-        p = _params.load(path)
+        p = _params.check_firmware(_params.load(path), _board.detect())
     except _params.ParamsError as e:
         write("ALARM:12")
         write("[MSG:bad parameters, outputs off: %s]" % e)
         return None, None
     import app as _app
     import axis as _axis
-    import board as _board
     import servo as _servo
     b = _board.Board(p)
     for w in b.warnings:

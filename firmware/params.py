@@ -333,6 +333,21 @@ def _hardware_checks(p):
             _board_checks(name, p["boards"][name], p)
 
 
+def check_firmware(p, board=None):
+    """Raise ParamsError unless the validated params p have what the firmware needs to drive
+    the arm on board ('rp2', 'esp32'; None: some board): the kinematics alone (all a host tool
+    needs) leave the servo calibration, the l2 axis and the boards' pin maps optional."""
+    for k in ("servo_calibration", "axis", "boards"):
+        if k not in p:
+            raise ParamsError("%s: missing (the firmware needs it to drive the arm)" % k)
+    if board is None and not p["boards"]:
+        raise ParamsError("boards: no pin map for any board")
+    if board is not None and board not in p["boards"]:
+        raise ParamsError("boards.%s: missing: no pin map for this board (the file has %s)"
+                          % (board, ", ".join(sorted(p["boards"])) or "none"))
+    return p
+
+
 def validate(p):
     """Raise ParamsError for the first problem in the decoded parameter dict p; return p."""
     if not isinstance(p, dict):

@@ -181,11 +181,14 @@ def board_port(args: argparse.Namespace, who: str) -> Iterator[tuple[str, bool]]
         vb.stop()
 
 
-def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], None] | None = None):
+def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], None] | None = None,
+              restart: bool = True):
     """An open host.console.Link on port, past the board's banner: a virtual board's is
-    waited for (it may still be booting), and the banner's [MSG:...] lines are drained.
-    UsageError when the port cannot be opened."""
-    from host.console import Link
+    waited for (it may still be booting), and the banner's [MSG:...] lines are drained. A board
+    found at its MicroPython REPL (main.py stopped, as mpremote leaves it) is soft-reset so the
+    firmware runs, when restart (else link.at_repl tells). UsageError when the port cannot be
+    opened or the firmware does not come back."""
+    from host.console import AT_REPL, Link
     link = Link(port, baud, on_event=on_event)
     try:
         link.open(timeout=10.0 if virtual else 2.0)
@@ -195,5 +198,11 @@ def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], Non
         link.wait_banner(15.0)
     time.sleep(0.3)
     link.drain()
+    if link.probe() == "repl" and restart:
+        link.on_event("restarting the firmware with a soft reset")
+        if not link.restart_firmware():
+            link.close()
+            raise UsageError(AT_REPL + ", and a soft reset did not start it (no banner in 15 s)")
+        time.sleep(0.3)
+        link.drain()
     return link
-

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import queue
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -21,6 +22,14 @@ log = logging.getLogger("robotworks.console")
 
 REALTIME = {"?": b"?", "!": b"!", "~": b"~", "^X": b"\x18", "CTRL-X": b"\x18", "JOGCANCEL": b"\x85"}
 FINAL_TIMEOUT = 30.0      # s: the longest a line may wait for its ok/error (a long LINE plans)
+# what is left after the last line break when MicroPython's REPL waits (friendly prompt, maybe
+# followed by the echo of '?'s a sender typed into it, or the raw REPL's '>'): main.py is not
+# running, as mpremote leaves a board
+REPL_TAIL = re.compile(rb"^(>>> [?]*|>)$")
+# from either REPL: clear the line, to the friendly REPL, clear, Ctrl-D = soft reset (main.py runs)
+RESTART = b"\x03\x02\x03\x04"
+AT_REPL = ("the board is at its MicroPython REPL: the firmware is not running (mpremote leaves "
+           "a board there)")
 
 
 def is_final(line: str) -> bool:
@@ -75,6 +84,7 @@ class Link:
         self.ser: serial.Serial | None = None
         self.connected = threading.Event()
         self.resets = 0
+        self.at_repl = False      # the board's REPL prompt is waiting (see REPL_TAIL)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._reader, name="serial-reader", daemon=True)
@@ -173,9 +183,15 @@ class Link:
                     continue
                 if line.startswith("Grbl "):
                     self.resets += 1
+                    self.at_repl = False
                     if self.resets > 1:
                         self.on_event("board reset")
+                elif line.startswith("<"):
+                    self.at_repl = False
                 self.lines.put(line)
+            if not self.at_repl and REPL_TAIL.match(buf[-64:]):
+                self.at_repl = True
+                self.on_event(AT_REPL)
 
     def next_line(self, timeout: float) -> str | None:
         try:
@@ -190,6 +206,26 @@ class Link:
                 out.append(self.lines.get_nowait())
             except queue.Empty:
                 return out
+
+    def probe(self, timeout: float = 2.0) -> str:
+        """What is on the other end: 'firmware' (it answers '?'), 'repl' (MicroPython's REPL
+        prompt: main.py is not running) or 'silent'. An empty line makes a REPL show its
+        prompt; the firmware answers it 'ok', which is drained."""
+        self.write(b"\r?")
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            line = self.next_line(0.05)
+            if line is not None and Status.parse(line) is not None:
+                self.drain()
+                return "firmware"
+            if self.at_repl:
+                return "repl"
+        return "silent"
+
+    def restart_firmware(self, timeout: float = 15.0) -> bool:
+        """Soft-reset a board at its REPL, so main.py runs again; True once its banner came."""
+        self.write(RESTART)
+        return self.wait_banner(timeout)
 
     def wait_banner(self, timeout: float = 10.0) -> bool:
         """Wait for the start-up banner (after connecting to a board that just booted)."""
@@ -236,10 +272,31 @@ def realtime_of(text: str) -> bytes | None:
     return REALTIME.get(text.strip().upper() if len(text.strip()) > 1 else text.strip())
 
 
-def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3) -> int:
+def wait_idle(link: Link, out: TextIO, limit: float = 120.0, show: bool = False) -> Status | None:
+    """Poll '?' until the arm is Idle (or in Alarm, which waiting cannot end); the last report
+    (None if none came within limit s). Lines that come meanwhile are printed; show: the final
+    report too."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        st, other = link.query_status()
+        for line in other:
+            out.write(line + "\n")
+        if st is not None and (st.state == "Idle" or st.state.startswith("Alarm")):
+            if show:
+                out.write(f"<{st.state}|MPos:{','.join('%.3f' % v for v in st.mpos)}|"
+                          f"Q:{','.join('%.3f' % v for v in st.q)}>\n")
+            return st
+        time.sleep(0.1)
+    return None
+
+
+def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3,
+              wait: bool = False) -> int:
     """Send each line, print what the board answers; 1 if any line was refused, else 0.
 
-    '?' prints the status report; '!', '~', '^X' and 'jogcancel' send their realtime byte."""
+    '?' prints the status report; '!', '~', '^X' and 'jogcancel' send their realtime byte.
+    wait: after each accepted line, wait until the arm is Idle again (a script's MOVEJ, then
+    TASK SAVE, works), and print the final pose at the end."""
     refused = 0
     for raw in lines:
         text = raw.rstrip("\r\n")
@@ -259,7 +316,7 @@ def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3
                     st_line = line
                     break
             if st_line is None:
-                out.write("error:0 console: no status report\n")
+                out.write("error:0 console: %s\n" % (AT_REPL if link.at_repl else "no status report"))
                 refused += 1
             out.flush()
             continue
@@ -270,11 +327,17 @@ def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3
                 out.write(line + "\n")
             out.flush()
             continue
-        for line in link.command(text):
+        answer = link.command(text)
+        for line in answer:
             out.write(line + "\n")
             if line.startswith("error:"):
                 refused += 1
+        if wait and answer[-1] == "ok" and wait_idle(link, out) is None:
+            out.write("error:0 console: the arm did not come to Idle\n")
+            refused += 1
         out.flush()
+    if wait:
+        wait_idle(link, out, show=True)
     time.sleep(settle)
     for line in link.drain():
         out.write(line + "\n")

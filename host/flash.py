@@ -258,8 +258,7 @@ def plan(firmware: Path, params: Path, cal: Iterable[str | Path] = (),
     if not any(p.name == "main.py" for p in sources):
         raise FlashError(f"{firmware / 'main.py'} does not exist: there is no firmware to run yet")
     modules = [p for p in sources if p.name not in SOURCE_ONLY]
-    if not Path(params).is_file():
-        raise FlashError(f"parameter file {params} not found")
+    load_params(Path(params))
     items = [Item(Path(params), "shared_params.json", "data")]
     cal_paths = [Path(c) for c in cal] + [root / n for n in CAL_FILES if (root / n).is_file()]
     seen = set()
@@ -273,6 +272,17 @@ def plan(firmware: Path, params: Path, cal: Iterable[str | Path] = (),
     main = [p for p in sources if p.name == "main.py"]
     items += [Item(p, p.name, "source") for p in boot + main]   # main.py last
     return modules, items
+
+
+def load_params(path: Path, board: str | None = None) -> dict:
+    """The parameter file, checked as the firmware will check it on `board` (None: any)."""
+    from host.cliutil import fw_params
+    if not path.is_file():
+        raise FlashError(f"parameter file {path} not found")
+    try:
+        return fw_params.check_firmware(fw_params.load(str(path)), board)
+    except fw_params.ParamsError as e:
+        raise FlashError(f"bad parameters, nothing copied: {e}") from None
 
 
 def compile_modules(modules: Sequence[Path], out: Path, mpy_cross: str,
@@ -457,6 +467,8 @@ def flash(port: str, mpy: bool = True, params: str | Path = PARAMS,
     try:
         board = board_info(t)
         _say(progress, "board: " + board.describe())
+        if board.platform in ("rp2", "esp32"):
+            load_params(Path(params), board.platform)   # its pin map is in the file
         if mpy:
             assert emits is not None
             march = check_compat(board, emits, native)

@@ -10,7 +10,7 @@ Keys (also shown on screen):
   :  or Enter       command line (any protocol command; Up/Down history)
   s / g / t / L     task save / go / line between two / list (the report's task record)
   p                 save a picture of the current pose     v   live 3D view on/off (needs a display)
-  Q or Ctrl-D       quit
+  Q, q or Ctrl-C    quit (Ctrl-D too, but at the board's REPL it restarts the firmware)
 In step mode a key's auto-repeat is ignored (one press, one step); in continuous mode the
 repeat keeps a JOGV alive and the firmware's dead-man stops the arm 0.5 s after release.
 """
@@ -24,7 +24,7 @@ import time
 import tty
 from pathlib import Path
 
-from host.console import Link, Status
+from host.console import RESTART, Link, Status
 
 STEPS = (0.1, 1.0, 5.0, 10.0)
 CONT_SPEED = {0.1: 1.0, 1.0: 5.0, 5.0: 15.0, 10.0: 30.0}   # mm/s or deg/s per step size
@@ -106,8 +106,11 @@ class Tui:
         st = self.status
         step = STEPS[self.step_i]
         mode = ("continuous %g/s" % CONT_SPEED[step]) if self.continuous else ("step %g" % step)
-        head = "RobotWorks jog console  [%s, %s frame, joint J%d]   Q quit, : command, Tab step, f frame, c mode" % (
+        head = "RobotWorks jog console  [%s, %s frame, joint J%d]   q quit, : command, Tab step, f frame, c mode" % (
             mode, "tool" if self.frame_tool else "base", self.joint)
+        if self.link.at_repl:
+            return [head, "(the board is at its MicroPython REPL: the firmware is not running; "
+                          "Ctrl-D restarts it)", ""]
         if st is None:
             return [head, "(no status yet)", ""]
         q = " ".join("%8.2f" % v for v in st.q) if st.q else "?"
@@ -187,7 +190,10 @@ class Tui:
             self.snapshot()
         elif key == "v":
             self.toggle_view()
-        elif key in ("Q", "\x04"):
+        elif key == "\x04" and self.link.at_repl:
+            self.say("[console] restarting the firmware (soft reset)")
+            self.link.write(RESTART)
+        elif key in ("Q", "q", "\x03", "\x04"):
             self.running = False
 
     def ask(self, label: str, then) -> None:
@@ -341,7 +347,7 @@ class Tui:
             self.out.write("\x1b[2J\x1b[?25l")
             while self.running:
                 now = time.monotonic()
-                if now >= self.next_poll and self.link.connected.is_set():
+                if now >= self.next_poll and self.link.connected.is_set() and not self.link.at_repl:
                     self.next_poll = now + STATUS_PERIOD
                     try:
                         self.link.write(b"?", wait=0.1)

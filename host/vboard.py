@@ -56,6 +56,7 @@ CHIPS = ("esp32", "rp2")
 MIN_HEAP = 32 * 1024             # the unix port needs some heap to start at all
 MAX_HEAP = 64 * 1024 * 1024
 OUT_MAX = 64 * 1024              # output held for a slow client; older bytes are dropped
+KEPT_MAX = 4096                  # output kept while nobody is connected, for the first client
 IN_MAX = 4096                    # input held for the child; more waits in the user's pty
 TMP_PREFIX = "robotworks-vboard-"
 
@@ -118,6 +119,18 @@ def firmware_files(firmware: Path = FIRMWARE, params: Path = PARAMS) -> list[tup
     files = [(p, p.name) for p in sorted(Path(firmware).glob("*.py"))]
     files.append((Path(params), "shared_params.json"))
     return files
+
+
+def check_params(path: Path, chip: str) -> None:
+    """VBoardError unless the parameter file is one the firmware and the simulated arm can use
+    on chip (a bad file would only raise ALARM:12 on a port nobody is reading yet)."""
+    from host.cliutil import fw_params
+    if not Path(path).is_file():
+        raise VBoardError(f"parameter file {path} not found")
+    try:
+        fw_params.check_firmware(fw_params.load(str(path)), chip)
+    except fw_params.ParamsError as e:
+        raise VBoardError(f"bad parameters: {e}") from None
 
 
 def fill_flash(flash: Path, firmware: Path = FIRMWARE, params: Path = PARAMS) -> None:
@@ -201,6 +214,7 @@ class VirtualBoard:
         self._stop = False
         self._wake_r = self._wake_w = -1
         self._out = bytearray()      # to the user
+        self._kept = bytearray()     # said while nobody was connected (boot messages)
         self._in = bytearray()       # to the child
         self._tail = b""             # last child output, for the REPL mode and reset reason
         self._raw = False            # the child is in the raw REPL
@@ -233,8 +247,7 @@ class VirtualBoard:
                 if self.blank and any(self.flash.iterdir()):
                     raise VBoardError(f"--blank: the flash folder {self.flash} is not empty")
             if not self.blank and not any(self.flash.iterdir()):
-                if not self.params.is_file():
-                    raise VBoardError(f"parameter file {self.params} not found")
+                check_params(self.params, self.chip)
                 fill_flash(self.flash, self.firmware, self.params)
             master, slave = os.openpty()
             self.port = os.ttyname(slave)
@@ -378,10 +391,12 @@ class VirtualBoard:
 
     # ------------------------------------------------------------------ the relay
     def _to_user(self, data: bytes) -> None:
-        if self.connected and data:
-            self._out += data
-            if len(self._out) > OUT_MAX:
-                del self._out[:len(self._out) - OUT_MAX]
+        """Output for the client; while nobody is connected the last KEPT_MAX bytes are kept
+        for the next one, as a board keeps its boot messages (ALARM:12, a traceback)."""
+        buf, limit = (self._out, OUT_MAX) if self.connected else (self._kept, KEPT_MAX)
+        buf += data
+        if len(buf) > limit:
+            del buf[:len(buf) - limit]
 
     def _from_child(self, data: bytes) -> None:
         if self._gate is not None:
@@ -450,8 +465,10 @@ class VirtualBoard:
             except termios.error:
                 pass
         elif not hup and not self.connected:
-            log.info("client connected")
+            log.info("client connected%s", f" ({len(self._kept)} bytes kept for it)" if self._kept else "")
             self.connected = True
+            self._out += self._kept
+            self._kept.clear()
 
     def _drain_user(self) -> None:
         while len(self._in) < IN_MAX:

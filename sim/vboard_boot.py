@@ -23,7 +23,7 @@ def start(path="shared_params.json", board=None, h=1e-3):
     except ImportError:
         return None          # not the RobotWorks firmware (a blank or other flash): no arm
     try:
-        p = params.load(path)
+        p = params.check_firmware(params.load(path), board)
     except params.ParamsError:
         return None          # main.py reports the bad file; no plant needed
     q = None

@@ -233,3 +233,64 @@ def test_live_view_without_a_display_says_so(arm, monkeypatch):
     t = tui.Tui(_LinesLink([]), out=io.StringIO(), fd_in=0, arm=arm)
     t.handle_key("v", 0.0)
     assert t.view is None and "no display" in t.log[-1]
+
+
+def test_link_sees_the_repl_prompt_and_the_firmware_coming_back():
+    """After mpremote a board sits at its REPL: the console said '(no status yet)' forever."""
+    from host.console import AT_REPL, Link
+    events: list[str] = []
+    _FakeSerial.plugged = True
+    _FakeSerial.pending = b"MicroPython v1.28.0 on 2026-01-01; linux\r\n>>> ???"
+    link = Link("/dev/fake", opener=_FakeSerial, on_event=events.append)
+    link.open(timeout=2)
+    end = time.monotonic() + 3
+    while not link.at_repl and time.monotonic() < end:
+        time.sleep(0.02)
+    assert link.at_repl and events == [AT_REPL]
+    _FakeSerial.pending = b"\r\nGrbl 1.1h ['$' for help]\r\n"       # Ctrl-D: main.py runs
+    end = time.monotonic() + 3
+    while link.at_repl and time.monotonic() < end:
+        time.sleep(0.02)
+    assert not link.at_repl
+    _FakeSerial.pending = b"<Idle|MPos:0,0,0>"                        # a report not ended yet
+    time.sleep(0.2)
+    assert not link.at_repl
+    link.close()
+
+
+def test_tui_at_the_repl_offers_ctrl_d_and_every_quit_key_quits(arm):
+    from host.console import RESTART
+    from host.tui import Tui
+    link = _LinesLink([])
+    link.at_repl = True
+    tui = Tui(link, out=open(os.devnull, "w"), fd_in=0, arm=arm)
+    assert "REPL" in tui.status_text()[1] and "Ctrl-D restarts" in tui.status_text()[1]
+    tui.handle_key("\x04", 0.0)
+    assert link.sent == [RESTART] and tui.running
+    link.at_repl = False
+    for key in ("q", "Q", "\x03", "\x04"):
+        tui.running = True
+        tui.handle_key(key, 1.0)
+        assert not tui.running, repr(key)
+
+
+def test_batch_console_restarts_a_board_left_at_its_repl_by_mpremote():
+    from host.vboard import VBoardProcess
+    from conftest import tool
+    with VBoardProcess() as vb:
+        r = subprocess.run([tool("mpremote"), "connect", vb.port, "exec", "print(6 * 7)"],
+                           capture_output=True, text=True, timeout=60)
+        assert r.stdout.strip() == "42"             # the firmware is stopped now
+        r = subprocess.run([sys.executable, "-m", "host", "console", "--port", vb.port],
+                           input="?\n", cwd=ROOT, capture_output=True, text=True, timeout=90)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restarting the firmware" in r.stderr and "<Idle|" in r.stdout
+
+
+def test_batch_wait_lets_each_motion_finish_before_the_next_line():
+    """MOVEJ then TASK SAVE gave error:8 (not idle): --wait waits after each line."""
+    r = subprocess.run([sys.executable, "-m", "host", "console", "--wait"],
+                       input="MOVEJ 0 0 0 0 30 0\nTASK SAVE a\nTASK LIST\n",
+                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "error" not in r.stdout and "[TASK:a:0.000,0.000,0.000,0.000,30.000,0.000]" in r.stdout

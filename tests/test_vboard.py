@@ -161,6 +161,24 @@ def test_cli_errors(tmp_path):
     assert r.returncode == 1 and "not empty" in r.stderr and len(r.stderr.splitlines()) == 1
 
 
+def _params_without(tmp_path: Path, key: str) -> Path:
+    p = json.loads((ROOT / "shared_params.json").read_text())
+    del p[key]
+    out = tmp_path / f"no_{key}.json"
+    out.write_text(json.dumps(p))
+    return out
+
+
+@pytest.mark.parametrize("key", ["boards", "axis", "servo_calibration"])
+def test_bad_params_are_refused_up_front(tmp_path, key):
+    """A file the kinematics accept but the firmware or the simulated arm cannot drive: it
+    started anyway, and its ALARM:12 went to a port nobody read yet."""
+    r = subprocess.run([sys.executable, "-m", "host", "vboard", "--params", str(_params_without(tmp_path, key))],
+                       cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and not r.stdout and len(r.stderr.splitlines()) == 1
+    assert f"bad parameters: {key}: missing" in r.stderr
+
+
 # ---------------------------------------------------------------------------- the board
 def test_port_is_the_first_line_at_once(tmp_path):
     t0 = time.monotonic()
@@ -235,6 +253,27 @@ def test_resets_restart_main_on_the_same_port(board):
     with Term(port) as t:
         assert boot_number(t.ask()) == 5
     assert board.proc.poll() is None and os.path.exists(port)
+
+
+def test_boot_messages_wait_for_the_first_client(tmp_path):
+    """A board keeps what it says at boot until somebody reads it (it was dropped)."""
+    flash = standin_flash(tmp_path / "flash")
+    with VBoardProcess(flash=flash) as vb:
+        end = time.monotonic() + 20
+        while not (flash / "boots.txt").exists():      # written just before its boot line
+            assert time.monotonic() < end, "the stand-in never booted"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        with Term(vb.port) as t:
+            t.expect(rb"standin boot 1\r\n")             # nothing sent: it was kept
+
+
+def test_bad_params_on_the_flash_say_alarm_12_to_the_first_client(tmp_path):
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    vboard.fill_flash(flash, params=_params_without(tmp_path, "boards"))
+    with VBoardProcess(flash=flash) as vb, Term(vb.port) as t:
+        t.expect(rb"ALARM:12\r\n\[MSG:bad parameters, outputs off: boards: missing", timeout=20)
 
 
 def test_mpremote_right_after_a_reset(tmp_path):
