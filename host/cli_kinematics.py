@@ -166,13 +166,17 @@ def cmd_jac(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     arm = load_arm(args)
-    print("RobotWorks demo: q = 0 puts the tool at (0, 118, 48) mm")
     home = pose_json(arm, (0.0,) * 6)
-    print("  fk 0 0 0 0 0 0 -> p =", home["p"], "rpy =", home["rpy_deg"])
-    q = arm.to_internal((20.0, 10.0, 15.0, -30.0, 45.0, 60.0))
+    qu = (20.0, 10.0, 15.0, -30.0, 45.0, 60.0)
+    q = arm.to_internal(qu)
     R, p = arm.fk(q)
-    print("  fk 20 10 15 -30 45 60 -> p =", [round(v, 3) for v in p])
     res = ik_result(arm, R, p, q)
+    if args.json:
+        emit({"home": home, "pose": {"q": list(qu), "p": [round(v, 3) for v in p]}, "ik": res})
+        return 0
+    print("RobotWorks demo: q = 0 puts the tool at (0, 118, 48) mm")
+    print("  fk 0 0 0 0 0 0 -> p =", home["p"], "rpy =", home["rpy_deg"])
+    print("  fk 20 10 15 -30 45 60 -> p =", [round(v, 3) for v in p])
     print(f"  ik of that pose -> {len(res['solutions'])} valid solution(s), nearest first:")
     for s in res["solutions"]:
         print("    ", [round(v, 3) for v in s])

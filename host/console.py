@@ -8,6 +8,7 @@ line was refused. The interactive mode is in host/tui.py.
 """
 from __future__ import annotations
 
+import json
 import logging
 import queue
 import re
@@ -41,6 +42,7 @@ class Status:
     """A parsed '<State|MPos:...|Q:...|...>' report."""
 
     state: str = "?"
+    raw: str = ""
     mpos: list[float] = field(default_factory=list)
     q: list[float] = field(default_factory=list)
     fields: dict[str, str] = field(default_factory=dict)
@@ -50,7 +52,7 @@ class Status:
         if not (line.startswith("<") and line.endswith(">")):
             return None
         parts = line[1:-1].split("|")
-        st = cls(state=parts[0])
+        st = cls(state=parts[0], raw=line)
         for p in parts[1:]:
             if ":" not in p:
                 continue
@@ -272,74 +274,86 @@ def realtime_of(text: str) -> bytes | None:
     return REALTIME.get(text.strip().upper() if len(text.strip()) > 1 else text.strip())
 
 
-def wait_idle(link: Link, out: TextIO, limit: float = 120.0, show: bool = False) -> Status | None:
+def wait_idle(link: Link, said: list[str], limit: float = 120.0) -> Status | None:
     """Poll '?' until the arm is Idle (or in Alarm, which waiting cannot end); the last report
-    (None if none came within limit s). Lines that come meanwhile are printed; show: the final
-    report too."""
+    (None if none came within limit s). Other lines that come meanwhile go to said."""
     end = time.monotonic() + limit
     while time.monotonic() < end:
         st, other = link.query_status()
-        for line in other:
-            out.write(line + "\n")
+        said += other
         if st is not None and (st.state == "Idle" or st.state.startswith("Alarm")):
-            if show:
-                out.write(f"<{st.state}|MPos:{','.join('%.3f' % v for v in st.mpos)}|"
-                          f"Q:{','.join('%.3f' % v for v in st.q)}>\n")
             return st
         time.sleep(0.1)
     return None
 
 
+class BatchOutput:
+    """What run_batch prints: the board's lines as they are, or (json) one object per input
+    line: {"sent": text, "answers": [lines], "ok": bool} (+ "status" for '?', "final" at the
+    end of --wait, with state, mpos, q and the report's fields)."""
+
+    def __init__(self, out: TextIO, json_lines: bool) -> None:
+        self.out = out
+        self.json = json_lines
+
+    def line(self, sent: str | None, answers: list[str], ok: bool, **extra: object) -> None:
+        if self.json:
+            obj = {"sent": sent, "answers": answers, "ok": ok, **extra}
+            self.out.write(json.dumps(obj) + "\n")
+        else:
+            for a in answers:
+                self.out.write(a + "\n")
+        self.out.flush()
+
+
+def _status_json(st: Status) -> dict:
+    return {"state": st.state, "mpos": st.mpos, "q": st.q, "fields": st.fields}
+
+
 def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3,
-              wait: bool = False) -> int:
+              wait: bool = False, json_lines: bool = False) -> int:
     """Send each line, print what the board answers; 1 if any line was refused, else 0.
 
     '?' prints the status report; '!', '~', '^X' and 'jogcancel' send their realtime byte.
     wait: after each accepted line, wait until the arm is Idle again (a script's MOVEJ, then
-    TASK SAVE, works), and print the final pose at the end."""
+    TASK SAVE, works), and print the final pose at the end. json_lines: see BatchOutput."""
     refused = 0
+    emit = BatchOutput(out, json_lines)
     for raw in lines:
         text = raw.rstrip("\r\n")
         if not text.strip():
             continue
         rt = realtime_of(text)
         if rt == b"?":
-            st_line = None
-            link.write(b"?")
-            end = time.monotonic() + 3.0
-            while time.monotonic() < end:
-                line = link.next_line(0.05)
-                if line is None:
-                    continue
-                out.write(line + "\n")
-                if line.startswith("<"):
-                    st_line = line
-                    break
-            if st_line is None:
-                out.write("error:0 console: %s\n" % (AT_REPL if link.at_repl else "no status report"))
+            st, other = link.query_status(3.0)
+            if st is None:
+                other.append("error:0 console: %s" % (AT_REPL if link.at_repl else "no status report"))
                 refused += 1
-            out.flush()
+                emit.line(text, other, False)
+            else:
+                emit.line(text, other + [st.raw], True, status=_status_json(st))
             continue
         if rt is not None:
             link.write(rt)
             time.sleep(0.05)
-            for line in link.drain():
-                out.write(line + "\n")
-            out.flush()
+            emit.line(text, link.drain(), True)
             continue
         answer = link.command(text)
-        for line in answer:
-            out.write(line + "\n")
-            if line.startswith("error:"):
-                refused += 1
-        if wait and answer[-1] == "ok" and wait_idle(link, out) is None:
-            out.write("error:0 console: the arm did not come to Idle\n")
-            refused += 1
-        out.flush()
+        ok = answer[-1] == "ok"
+        if wait and ok and wait_idle(link, answer) is None:
+            answer.append("error:0 console: the arm did not come to Idle")
+            ok = False
+        refused += sum(1 for a in answer if a.startswith("error:"))
+        emit.line(text, answer, ok)
     if wait:
-        wait_idle(link, out, show=True)
+        said: list[str] = []
+        st = wait_idle(link, said)
+        if st is not None:
+            pose = (f"<{st.state}|MPos:{','.join('%.3f' % v for v in st.mpos)}|"
+                    f"Q:{','.join('%.3f' % v for v in st.q)}>")
+            emit.line(None, said + [pose], True, final=_status_json(st))
     time.sleep(settle)
-    for line in link.drain():
-        out.write(line + "\n")
-    out.flush()
+    left = link.drain()
+    if left:
+        emit.line(None, left, True)
     return 1 if refused else 0

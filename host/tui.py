@@ -9,7 +9,8 @@ Keys (also shown on screen):
   h                 HOME                   space or !   STOP (hold + jog cancel), ~ resume
   :  or Enter       command line (any protocol command; Up/Down history)
   s / g / t / L     task save / go / line between two / list (the report's task record)
-  p                 save a picture of the current pose     v   live 3D view on/off (needs a display)
+  p                 save a picture of the current pose (console --pictures DIR, default
+                    ~/Pictures/robotworks)                  v   live 3D view on/off (needs a display)
   Q, q or Ctrl-C    quit (Ctrl-D too, but at the board's REPL it restarts the firmware)
 In step mode a key's auto-repeat is ignored (one press, one step); in continuous mode the
 repeat keeps a JOGV alive and the firmware's dead-man stops the arm 0.5 s after release.
@@ -63,7 +64,7 @@ def split_keys(data: str) -> list[str]:
 
 class Tui:
     def __init__(self, link: Link, out=sys.stdout, fd_in: int | None = None, arm=None,
-                 view_factory=None) -> None:
+                 view_factory=None, pictures: Path | None = None) -> None:
         self.link = link
         self.out = out
         self.fd = sys.stdin.fileno() if fd_in is None else fd_in
@@ -86,6 +87,7 @@ class Tui:
         self.next_poll = 0.0
         self.dirty = True
         self.shots = 0
+        self.pictures = Path(pictures) if pictures else default_pictures()   # where p saves
         self.pending: list[bool] = []      # per sent line: show its "ok"? (jogs: no)
         self.view_factory = view_factory     # () -> a plot.LiveView-like object (tests)
         self.view = None
@@ -269,8 +271,14 @@ class Tui:
             return
         from host import plot
         self.shots += 1
-        path = Path("pose_%s_%d.png" % (time.strftime("%Y%m%d-%H%M%S"), self.shots))
-        path.write_bytes(plot.pose_png_bytes(self.arm, st.q, deg=True))
+        path = self.pictures / ("pose_%s_%d.png" % (time.strftime("%Y%m%d-%H%M%S"), self.shots))
+        try:
+            self.pictures.mkdir(parents=True, exist_ok=True)
+            path.write_bytes(plot.pose_png_bytes(self.arm, st.q, deg=True))
+        except OSError as e:
+            self.say("[console] no picture: cannot write %s (%s; console --pictures DIR)"
+                     % (path, e.strerror or e))
+            return
         self.say("[console] picture saved: %s" % path.resolve())
 
     def toggle_view(self) -> None:
@@ -369,6 +377,13 @@ class Tui:
             self.out.write("\x1b[?25h\r\n")
             self.out.flush()
         return 0
+
+
+def default_pictures() -> Path:
+    """Where the p key saves: $XDG_PICTURES_DIR/robotworks, else ~/Pictures/robotworks (never
+    the folder the console was started in, which is often the repository)."""
+    base = os.environ.get("XDG_PICTURES_DIR") or str(Path.home() / "Pictures")
+    return Path(base) / "robotworks"
 
 
 def _size() -> tuple[int, int]:

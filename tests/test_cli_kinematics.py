@@ -165,3 +165,12 @@ def test_python_m_host_and_console_script(tmp_path):
     r = subprocess.run([str(script), "jac", "--json", "0", "0", "0", "0", "90", "0"], cwd=tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 0 and math.isclose(json.loads(r.stdout)["det"], 64 * 64)
+
+
+def test_demo_json(capsys):
+    import json
+    from host.cli import main
+    assert main(["demo", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["home"]["p"] == [0.0, 118.0, 48.0] and res["ik"]["reachable"]
+    assert [20.0, 10.0, 15.0, -30.0, 45.0, 60.0] in [[round(v, 3) for v in s] for s in res["ik"]["solutions"]]

@@ -287,6 +287,19 @@ def test_batch_console_restarts_a_board_left_at_its_repl_by_mpremote():
     assert "restarting the firmware" in r.stderr and "<Idle|" in r.stdout
 
 
+def test_batch_json_is_one_object_per_line_sent():
+    r = subprocess.run([sys.executable, "-m", "host", "console", "--json", "--wait"],
+                       input="?\nMOVEJ 5 0 0 0 0 0\nFROB\n", cwd=ROOT, capture_output=True,
+                       text=True, timeout=120)
+    import json
+    objs = [json.loads(l) for l in r.stdout.splitlines()]
+    assert r.returncode == 1 and [o["sent"] for o in objs] == ["?", "MOVEJ 5 0 0 0 0 0", "FROB", None]
+    assert objs[0]["status"]["state"] == "Idle" and objs[0]["status"]["mpos"][:3] == [0.0, 118.0, 48.0]
+    assert objs[1]["ok"] and objs[1]["answers"] == ["ok"]
+    assert not objs[2]["ok"] and objs[2]["answers"][0].startswith("error:50")
+    assert objs[3]["final"]["q"] == [5.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+
 def test_batch_wait_lets_each_motion_finish_before_the_next_line():
     """MOVEJ then TASK SAVE gave error:8 (not idle): --wait waits after each line."""
     r = subprocess.run([sys.executable, "-m", "host", "console", "--wait"],
@@ -294,3 +307,20 @@ def test_batch_wait_lets_each_motion_finish_before_the_next_line():
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "error" not in r.stdout and "[TASK:a:0.000,0.000,0.000,0.000,30.000,0.000]" in r.stdout
+
+
+def test_p_saves_its_picture_in_the_pictures_folder_not_here(arm, tmp_path, monkeypatch):
+    from host.tui import Tui
+    monkeypatch.chdir(tmp_path)
+    link = _LinesLink(["<Idle|MPos:0,118,48,-90,-90,0|Q:0,0,0,0,30,0>"])
+    link.at_repl = False
+    tui = Tui(link, out=open(os.devnull, "w"), fd_in=0, arm=arm, pictures=tmp_path / "pics")
+    tui.pump_lines()
+    tui.handle_key("p", 0.0)
+    saved = list((tmp_path / "pics").glob("pose_*.png"))
+    assert len(saved) == 1 and saved[0].read_bytes().startswith(b"\x89PNG")
+    assert not list(tmp_path.glob("pose_*.png"))
+    (tmp_path / "afile").write_text("x")            # not a folder, even for root
+    tui.pictures = tmp_path / "afile" / "sub"
+    tui.handle_key("p", 1.0)
+    assert "no picture: cannot write" in tui.log[-1]
