@@ -28,8 +28,9 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.add_argument("--blank", action="store_true",
                    help="start with an empty flash (REPL only), e.g. to try `flash`")
     p.add_argument("--heap", type=heap_size, default=None, metavar="SIZE",
-                   help="MicroPython heap as a 32-bit board has it, e.g. 192K (default: 192K, an "
-                        "RP2040's); scaled to the unix port's word size (x2 on 64-bit hosts)")
+                   help="MicroPython heap as a 32-bit board has it, e.g. 192K (default: 224K, an "
+                        "RP2040's 192K plus 32K for the simulated arm, which shares the heap "
+                        "here); scaled to the unix port's word size (x2 on 64-bit hosts)")
     p.add_argument("--flash", metavar="DIR",
                    help="keep the flash in DIR (created; filled with the firmware when empty, "
                         "unless --blank); default: a temporary folder removed at exit")
