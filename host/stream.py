@@ -24,12 +24,15 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterable, Protocol, TextIO
+from typing import Callable, Protocol, TextIO
 
+from host import cliutil  # noqa: F401  (puts firmware/ on sys.path)
 from host.console import Status, is_final
 
-RX_BUFFER = 128            # the firmware's receive buffer (firmware/protocol.py RX_BUFFER)
-LINE_MAX = 127             # bytes of a line without its newline (firmware/protocol.py LINE_MAX)
+import protocol as fw_protocol  # noqa: E402  (the firmware's own limits)
+
+RX_BUFFER = fw_protocol.RX_BUFFER   # what may be in flight: the firmware's receive buffer
+LINE_MAX = fw_protocol.LINE_MAX     # bytes of a line without its newline
 ACK_TIMEOUT = 30.0         # s without any answer and without the arm moving: give up
 BANNER_TIMEOUT = 10.0      # s for the start-up line after the check mode's soft reset
 IDLE_POLL_HZ = 5.0         # '?' rate while waiting for Idle (GRBL recommends <= 5 Hz)
@@ -512,9 +515,3 @@ class Streamer:
             elif idle_at is None and now - last_move > timeout:
                 raise StreamError(f"the arm is {st.state} and has not moved for {timeout:g} s")
             time.sleep(max(0.0, period - (time.monotonic() - now)))
-
-
-def stream_lines(link: LinkLike, texts: Iterable[str], **kw) -> PassResult:
-    """Clean and stream lines of G-code (a convenience for scripts and tests)."""
-    items = parse_program("\n".join(texts))
-    return Streamer(link, **kw).stream(items)

@@ -227,7 +227,7 @@ def _lag(statuses) -> float:
     return max((b - a for a, b in zip(ts, ts[1:])), default=0.0)
 
 
-def _skip_if_behind(statuses, what: str) -> None:
+def _fail_if_behind(statuses, what: str) -> None:
     """A board that fell behind real time is a failure, not a skip: the check it spoils
     would otherwise pass unseen (the virtual board's simulated arm keeps real time on
     ESP32 pins, see host/vboard.py)."""
@@ -305,7 +305,7 @@ def test_stream_500_lines_in_order_no_overflow_final_pose(board, tmp_path):
            or abs(p[2] + 30.0) >= 0.5]
     miss = math.dist(final.mpos[:3], pts[-1])
     if start is None or back or off or miss >= 0.1:
-        _skip_if_behind(seen, f"final pose {miss:.2f} mm off, {len(back)} steps back, "
+        _fail_if_behind(seen, f"final pose {miss:.2f} mm off, {len(back)} steps back, "
                               f"{len(off)} samples off the wave")
     assert miss < 0.1, final.mpos
     assert start is not None, "no status sample on the wave"
@@ -496,7 +496,7 @@ def test_stream_the_drawing_path_within_half_a_mm(board, tmp_path):
     # begins with the first sample on the drawing's polyline
     start = next((i for i, p in enumerate(samples) if _dist_to_polyline(p, path) < 0.05), None)
     if start is None:
-        _skip_if_behind(seen, "no sample on the drawing")
+        _fail_if_behind(seen, "no sample on the drawing")
         raise AssertionError("no status sample on the drawing")
     drawn = samples[start:]
     assert len(drawn) > 100
@@ -507,7 +507,7 @@ def test_stream_the_drawing_path_within_half_a_mm(board, tmp_path):
           f"to Idle, at most {res.max_in_flight} bytes in flight, status gaps up to {_lag(seen):.2f} s; "
           f"the plant's true end point {math.dist(true_end, path[-1]):.3f} mm from the drawing's")
     if worst >= 0.5:
-        _skip_if_behind(seen, f"path error {worst:.2f} mm not checked")
+        _fail_if_behind(seen, f"path error {worst:.2f} mm not checked")
     assert worst < 0.5, (worst, drawn[errs.index(worst)])
     # the true pen reaches the drawing's first point at the end of the G0 (within the servos'
     # dead band of it): its closest approach there, before it leaves for the first segment,

@@ -159,6 +159,9 @@ def test_cli_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "host", "vboard", "--blank", "--flash", str(tmp_path)],
                        cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert r.returncode == 1 and "not empty" in r.stderr and len(r.stderr.splitlines()) == 1
+    r = subprocess.run([sys.executable, "-m", "host", "vboard", "--help"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=30)
+    assert f"default: {DEFAULT_HEAP // 1024}K" in " ".join(r.stdout.split())   # it said 192K
 
 
 def _params_without(tmp_path: Path, key: str) -> Path:
@@ -324,14 +327,13 @@ def test_heap_option_caps_the_firmware(tmp_path):
 
 
 def test_default_flash_holds_the_firmware():
-    main = (ROOT / "firmware" / "main.py").exists()
     with VBoardProcess() as vb:
-        if main:
-            with Term(vb.port) as t:
-                assert t.ask(pattern=rb"<[^>\r\n]*>", timeout=20).startswith("<")
-            with Term(vb.port) as t:      # break into the REPL for mpremote
-                t.send(b"\x03")
-                t.expect(rb">>> ")
+        with Term(vb.port) as t:          # the firmware's own report, not the stand-in's
+            t.ask(pattern=rb"<Idle\|MPos:0\.000,118\.000,48\.000,[^>\r\n]*\|Q:0\.000,[^>\r\n]*>",
+                  timeout=20)
+        with Term(vb.port) as t:          # break into the REPL for mpremote
+            t.send(b"\x03")
+            t.expect(rb">>> ")
         names = mpremote(vb.port, "fs", "ls").split()
     for f in ROOT.joinpath("firmware").glob("*.py"):
         assert f.name in names
