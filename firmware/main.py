@@ -45,19 +45,20 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
     """Build the App from the parameter file and the board; (None, None), after saying why,
     when the parameters are bad: nothing is started, no output is driven.
 
-    p: parameters already decoded (validated here) instead of the file at path; fs:
-    persist's file operations for the flash files (None: the board's own); now_ms: the
-    millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line planning per
-    cycle (None: the board's). The test rig passes its simulated ones."""
+    p: parameters already decoded (checked here as the file would be) instead of the file
+    at path; fs: persist's file operations for the flash files (None: the board's own);
+    now_ms: the millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line
+    planning per cycle (None: the board's). The test rig passes its simulated ones."""
+    # every module first, then the objects: compiling a module (from .py) needs large free
+    # blocks, which the objects made at boot would break up
+    import board as _board
     try:
         p = _params.load(path) if p is None else _params.validate(p)
+        p = _params.check_firmware(p, _board.detect())
     except _params.ParamsError as e:
         write("ALARM:12")
         write("[MSG:bad parameters, outputs off: %s]" % e)
         return None, None
-    # every module first, then the objects: compiling a module (from .py) needs large free
-    # blocks, which the objects made at boot would break up
-    import board as _board
     import axis as _axis
     import servo as _servo
     import app as _app

@@ -8,8 +8,10 @@ line was refused. The interactive mode is in host/tui.py.
 """
 from __future__ import annotations
 
+import json
 import logging
 import queue
+import re
 import threading
 import time
 from dataclasses import dataclass, field
@@ -21,6 +23,14 @@ log = logging.getLogger("robotworks.console")
 
 REALTIME = {"?": b"?", "!": b"!", "~": b"~", "^X": b"\x18", "CTRL-X": b"\x18", "JOGCANCEL": b"\x85"}
 FINAL_TIMEOUT = 30.0      # s: the longest a line may wait for its ok/error (a long LINE plans)
+# what is left after the last line break when MicroPython's REPL waits (friendly prompt, maybe
+# followed by the echo of '?'s a sender typed into it, or the raw REPL's '>'): main.py is not
+# running, as mpremote leaves a board
+REPL_TAIL = re.compile(rb"^(>>> [?]*|>)$")
+# from either REPL: clear the line, to the friendly REPL, clear, Ctrl-D = soft reset (main.py runs)
+RESTART = b"\x03\x02\x03\x04"
+AT_REPL = ("the board is at its MicroPython REPL: the firmware is not running (mpremote leaves "
+           "a board there)")
 
 
 def is_final(line: str) -> bool:
@@ -32,6 +42,7 @@ class Status:
     """A parsed '<State|MPos:...|Q:...|...>' report."""
 
     state: str = "?"
+    raw: str = ""
     mpos: list[float] = field(default_factory=list)
     q: list[float] = field(default_factory=list)
     fields: dict[str, str] = field(default_factory=dict)
@@ -41,7 +52,7 @@ class Status:
         if not (line.startswith("<") and line.endswith(">")):
             return None
         parts = line[1:-1].split("|")
-        st = cls(state=parts[0])
+        st = cls(state=parts[0], raw=line)
         for p in parts[1:]:
             if ":" not in p:
                 continue
@@ -75,6 +86,7 @@ class Link:
         self.ser: serial.Serial | None = None
         self.connected = threading.Event()
         self.resets = 0
+        self.at_repl = False      # the board's REPL prompt is waiting (see REPL_TAIL)
         self._stop = threading.Event()
         self._lock = threading.Lock()
         self._thread = threading.Thread(target=self._reader, name="serial-reader", daemon=True)
@@ -173,9 +185,15 @@ class Link:
                     continue
                 if line.startswith("Grbl "):
                     self.resets += 1
+                    self.at_repl = False
                     if self.resets > 1:
                         self.on_event("board reset")
+                elif line.startswith("<"):
+                    self.at_repl = False
                 self.lines.put(line)
+            if not self.at_repl and REPL_TAIL.match(buf[-64:]):
+                self.at_repl = True
+                self.on_event(AT_REPL)
 
     def next_line(self, timeout: float) -> str | None:
         try:
@@ -190,6 +208,26 @@ class Link:
                 out.append(self.lines.get_nowait())
             except queue.Empty:
                 return out
+
+    def probe(self, timeout: float = 2.0) -> str:
+        """What is on the other end: 'firmware' (it answers '?'), 'repl' (MicroPython's REPL
+        prompt: main.py is not running) or 'silent'. An empty line makes a REPL show its
+        prompt; the firmware answers it 'ok', which is drained."""
+        self.write(b"\r?")
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            line = self.next_line(0.05)
+            if line is not None and Status.parse(line) is not None:
+                self.drain()
+                return "firmware"
+            if self.at_repl:
+                return "repl"
+        return "silent"
+
+    def restart_firmware(self, timeout: float = 15.0) -> bool:
+        """Soft-reset a board at its REPL, so main.py runs again; True once its banner came."""
+        self.write(RESTART)
+        return self.wait_banner(timeout)
 
     def wait_banner(self, timeout: float = 10.0) -> bool:
         """Wait for the start-up banner (after connecting to a board that just booted)."""
@@ -236,47 +274,86 @@ def realtime_of(text: str) -> bytes | None:
     return REALTIME.get(text.strip().upper() if len(text.strip()) > 1 else text.strip())
 
 
-def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3) -> int:
+def wait_idle(link: Link, said: list[str], limit: float = 120.0) -> Status | None:
+    """Poll '?' until the arm is Idle (or in Alarm, which waiting cannot end); the last report
+    (None if none came within limit s). Other lines that come meanwhile go to said."""
+    end = time.monotonic() + limit
+    while time.monotonic() < end:
+        st, other = link.query_status()
+        said += other
+        if st is not None and (st.state == "Idle" or st.state.startswith("Alarm")):
+            return st
+        time.sleep(0.1)
+    return None
+
+
+class BatchOutput:
+    """What run_batch prints: the board's lines as they are, or (json) one object per input
+    line: {"sent": text, "answers": [lines], "ok": bool} (+ "status" for '?', "final" at the
+    end of --wait, with state, mpos, q and the report's fields)."""
+
+    def __init__(self, out: TextIO, json_lines: bool) -> None:
+        self.out = out
+        self.json = json_lines
+
+    def line(self, sent: str | None, answers: list[str], ok: bool, **extra: object) -> None:
+        if self.json:
+            obj = {"sent": sent, "answers": answers, "ok": ok, **extra}
+            self.out.write(json.dumps(obj) + "\n")
+        else:
+            for a in answers:
+                self.out.write(a + "\n")
+        self.out.flush()
+
+
+def _status_json(st: Status) -> dict:
+    return {"state": st.state, "mpos": st.mpos, "q": st.q, "fields": st.fields}
+
+
+def run_batch(link: Link, lines: Iterable[str], out: TextIO, settle: float = 0.3,
+              wait: bool = False, json_lines: bool = False) -> int:
     """Send each line, print what the board answers; 1 if any line was refused, else 0.
 
-    '?' prints the status report; '!', '~', '^X' and 'jogcancel' send their realtime byte."""
+    '?' prints the status report; '!', '~', '^X' and 'jogcancel' send their realtime byte.
+    wait: after each accepted line, wait until the arm is Idle again (a script's MOVEJ, then
+    TASK SAVE, works), and print the final pose at the end. json_lines: see BatchOutput."""
     refused = 0
+    emit = BatchOutput(out, json_lines)
     for raw in lines:
         text = raw.rstrip("\r\n")
         if not text.strip():
             continue
         rt = realtime_of(text)
         if rt == b"?":
-            st_line = None
-            link.write(b"?")
-            end = time.monotonic() + 3.0
-            while time.monotonic() < end:
-                line = link.next_line(0.05)
-                if line is None:
-                    continue
-                out.write(line + "\n")
-                if line.startswith("<"):
-                    st_line = line
-                    break
-            if st_line is None:
-                out.write("error:0 console: no status report\n")
+            st, other = link.query_status(3.0)
+            if st is None:
+                other.append("error:0 console: %s" % (AT_REPL if link.at_repl else "no status report"))
                 refused += 1
-            out.flush()
+                emit.line(text, other, False)
+            else:
+                emit.line(text, other + [st.raw], True, status=_status_json(st))
             continue
         if rt is not None:
             link.write(rt)
             time.sleep(0.05)
-            for line in link.drain():
-                out.write(line + "\n")
-            out.flush()
+            emit.line(text, link.drain(), True)
             continue
-        for line in link.command(text):
-            out.write(line + "\n")
-            if line.startswith("error:"):
-                refused += 1
-        out.flush()
+        answer = link.command(text)
+        ok = answer[-1] == "ok"
+        if wait and ok and wait_idle(link, answer) is None:
+            answer.append("error:0 console: the arm did not come to Idle")
+            ok = False
+        refused += sum(1 for a in answer if a.startswith("error:"))
+        emit.line(text, answer, ok)
+    if wait:
+        said: list[str] = []
+        st = wait_idle(link, said)
+        if st is not None:
+            pose = (f"<{st.state}|MPos:{','.join('%.3f' % v for v in st.mpos)}|"
+                    f"Q:{','.join('%.3f' % v for v in st.q)}>")
+            emit.line(None, said + [pose], True, final=_status_json(st))
     time.sleep(settle)
-    for line in link.drain():
-        out.write(line + "\n")
-    out.flush()
+    left = link.drain()
+    if left:
+        emit.line(None, left, True)
     return 1 if refused else 0

@@ -159,6 +159,27 @@ def test_cli_errors(tmp_path):
     r = subprocess.run([sys.executable, "-m", "host", "vboard", "--blank", "--flash", str(tmp_path)],
                        cwd=ROOT, capture_output=True, text=True, timeout=30)
     assert r.returncode == 1 and "not empty" in r.stderr and len(r.stderr.splitlines()) == 1
+    r = subprocess.run([sys.executable, "-m", "host", "vboard", "--help"], cwd=ROOT,
+                       capture_output=True, text=True, timeout=30)
+    assert f"default: {DEFAULT_HEAP // 1024}K" in " ".join(r.stdout.split())   # it said 192K
+
+
+def _params_without(tmp_path: Path, key: str) -> Path:
+    p = json.loads((ROOT / "shared_params.json").read_text())
+    del p[key]
+    out = tmp_path / f"no_{key}.json"
+    out.write_text(json.dumps(p))
+    return out
+
+
+@pytest.mark.parametrize("key", ["boards", "axis", "servo_calibration"])
+def test_bad_params_are_refused_up_front(tmp_path, key):
+    """A file the kinematics accept but the firmware or the simulated arm cannot drive: it
+    started anyway, and its ALARM:12 went to a port nobody read yet."""
+    r = subprocess.run([sys.executable, "-m", "host", "vboard", "--params", str(_params_without(tmp_path, key))],
+                       cwd=ROOT, capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1 and not r.stdout and len(r.stderr.splitlines()) == 1
+    assert f"bad parameters: {key}: missing" in r.stderr
 
 
 # ---------------------------------------------------------------------------- the board
@@ -237,12 +258,40 @@ def test_resets_restart_main_on_the_same_port(board):
     assert board.proc.poll() is None and os.path.exists(port)
 
 
-def test_mpremote_right_after_a_reset(board):
-    """Its Ctrl-C comes while main.py is starting: it must still interrupt main.py (it did not,
-    3 times in 10, when the bytes reached MicroPython before it turned SIGINT back on)."""
-    for _ in range(4):
-        mpremote(board.port, "reset")
-        assert mpremote(board.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+def test_boot_messages_wait_for_the_first_client(tmp_path):
+    """A board keeps what it says at boot until somebody reads it (it was dropped)."""
+    flash = standin_flash(tmp_path / "flash")
+    with VBoardProcess(flash=flash) as vb:
+        end = time.monotonic() + 20
+        while not (flash / "boots.txt").exists():      # written just before its boot line
+            assert time.monotonic() < end, "the stand-in never booted"
+            time.sleep(0.05)
+        time.sleep(0.5)
+        with Term(vb.port) as t:
+            t.expect(rb"standin boot 1\r\n")             # nothing sent: it was kept
+
+
+def test_bad_params_on_the_flash_say_alarm_12_to_the_first_client(tmp_path):
+    flash = tmp_path / "flash"
+    flash.mkdir()
+    vboard.fill_flash(flash, params=_params_without(tmp_path, "boards"))
+    with VBoardProcess(flash=flash) as vb, Term(vb.port) as t:
+        t.expect(rb"ALARM:12\r\n\[MSG:bad parameters, outputs off: boards: missing", timeout=20)
+
+
+def test_mpremote_right_after_a_reset(tmp_path):
+    """Its Ctrl-C comes while the board resets (or just before): it must interrupt the old
+    firmware or the new one, never kill MicroPython in a moment its SIGINT handler is off
+    ("exited (status -2)"), which sent the input behind it to the dying process (it failed
+    12 times in 15; host/ttygate.py)."""
+    log = tmp_path / "vboard.log"
+    with open(log, "w") as err, VBoardProcess(flash=standin_flash(tmp_path / "flash"),
+                                              stderr=err, verbose=True) as vb:
+        for _ in range(10):
+            mpremote(vb.port, "reset")
+            assert mpremote(vb.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+    text = log.read_text()
+    assert text.count("hard reset") >= 1 and "status -2" not in text, text
 
 
 def board_flash(vb: VBoardProcess) -> str:
@@ -278,14 +327,13 @@ def test_heap_option_caps_the_firmware(tmp_path):
 
 
 def test_default_flash_holds_the_firmware():
-    main = (ROOT / "firmware" / "main.py").exists()
     with VBoardProcess() as vb:
-        if main:
-            with Term(vb.port) as t:
-                assert t.ask(pattern=rb"<[^>\r\n]*>", timeout=20).startswith("<")
-            with Term(vb.port) as t:      # break into the REPL for mpremote
-                t.send(b"\x03")
-                t.expect(rb">>> ")
+        with Term(vb.port) as t:          # the firmware's own report, not the stand-in's
+            t.ask(pattern=rb"<Idle\|MPos:0\.000,118\.000,48\.000,[^>\r\n]*\|Q:0\.000,[^>\r\n]*>",
+                  timeout=20)
+        with Term(vb.port) as t:          # break into the REPL for mpremote
+            t.send(b"\x03")
+            t.expect(rb">>> ")
         names = mpremote(vb.port, "fs", "ls").split()
     for f in ROOT.joinpath("firmware").glob("*.py"):
         assert f.name in names
