@@ -54,6 +54,7 @@ class Axis:
         self.u0 = float(cfg["deadband_effort"])
         self.band = float(cfg["in_position_mm"])
         self.stall_s = cfg["stall_time_ms"] / 1000.0
+        self._stall_us = int(cfg["stall_time_ms"] * 1000)
         self.stall_u = float(cfg["stall_effort"])
         self.stall_n = int(cfg["stall_counts"])
         self.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
@@ -62,6 +63,7 @@ class Axis:
         self.hback = float(cfg["home_backoff_mm"])
         self.hpos = float(cfg["endstop_mm"])
         self.htime = float(cfg["home_timeout_s"])
+        self._htime_us = int(self.htime * 1000000.0 + 0.5)
         self.htravel = float(cfg["home_travel_mm"])
         # beyond these the carriage is where no command sent it: an overrun fault
         self._lo_x = min(self.lo, self.hpos) - 1.0
@@ -78,11 +80,11 @@ class Axis:
         self.effort = 0.0
         self.integ = 0.0               # integrator, in effort units
         self._jog = 0.0                # velocity mode speed (homing), 0 = position mode
-        self._stall_t = 0.0
+        self._stall_t = 0         # us pushing hard without moving (integer: docs/float32.md)
         self._stall_c = 0
         self._count = self.c0
         self._phase = 0
-        self._ht = 0.0
+        self._ht = 0              # us since homing started
         self._hstart = 0.0
         self._read()
         self.motor.coast()
@@ -124,7 +126,7 @@ class Axis:
             raise ValueError("l2: fault (%s); clear_fault() first" % self.fault)
         self._hold_here()
         self.homed = False
-        self._ht = 0.0
+        self._ht = 0
         self._hstart = self.position
         self.state = HOME
         if self.endstop.closed():
@@ -182,7 +184,7 @@ class Axis:
         self.sp_vel = 0.0
         self.integ = 0.0
         self._jog = 0.0
-        self._stall_t = 0.0
+        self._stall_t = 0
         self._stall_c = self._count
 
     def _trip(self, why):
@@ -226,8 +228,8 @@ class Axis:
         self.setpoint = sp
 
     def _home_step(self, dt):
-        self._ht += dt
-        if self._ht > self.htime:
+        self._ht += int(dt * 1000000.0 + 0.5)
+        if self._ht > self._htime_us:
             self._trip("homing timed out after %g s" % self.htime)
             return
         closed = self.endstop.closed()
@@ -311,11 +313,11 @@ class Axis:
         au = u if u > 0 else -u
         dc = c - self._stall_c
         if dc >= self.stall_n or dc <= -self.stall_n or au < self.stall_u:
-            self._stall_t = 0.0
+            self._stall_t = 0
             self._stall_c = c
         else:
-            self._stall_t += dt
-            if self._stall_t >= self.stall_s:
+            self._stall_t += int(dt * 1000000.0 + 0.5)
+            if self._stall_t >= self._stall_us:
                 self._trip("stall: effort %.2g for %d ms and the encoder did not move"
                            % (u, int(self.stall_s * 1000)))
                 return

@@ -1,4 +1,4 @@
-# kinematics.py - the arm's DGM, closed-form IGM (all branches), Jacobian and singularities.
+# kinematics.py - the arm's DGM, closed-form IGM (all branches, igm.py), Jacobian and singularities.
 #
 # Standard DH (report, "DH Parameters"), joints R-P-R-R-R-R:
 #   i  theta      d    alpha  a
@@ -10,8 +10,9 @@
 #   6  q6         L4    0     0
 # Internal units: q = (q1 rad, l2 mm, q3..q6 rad); positions mm; R as three row tuples.
 # Plain floats and math: the same file runs on the board, the MicroPython unix port and CPython.
-from math import atan2, cos, pi, sin, sqrt
+from math import cos, pi, sin
 
+import igm
 import rotation
 
 try:
@@ -22,28 +23,21 @@ except ImportError:  # CPython
 
 DEG = pi / 180.0
 _RAD = 180.0 / pi
-_PI = pi
-_TWO_PI = 2.0 * pi
 
 # singularity names (report, "Robot Singularities", cases 1 to 3)
 ELBOW = "elbow"        # case 1: cos q3 = 0 (q3 = +-90 deg)
 WRIST = "wrist"        # case 2: sin q5 = 0 (q5 = 0 or 180 deg)
 SHOULDER = "shoulder"  # case 3: l2 + L3 cos q3 = 0 (wrist centre on the z0 axis)
 
-# below this sin q5 the IGM treats the wrist as singular (float32 noise is ~1e-7)
-WRIST_EPS = 1e-5
+# below this sin q5 the IGM treats the wrist as singular: 128 machine epsilons of this
+# interpreter's float (1.5e-5 in single, 2.8e-14 in double precision; igm.thresholds)
+WRIST_EPS = igm.WRIST_EPS
 
 _REVOLUTE = const(0)
 _PRISMATIC = const(1)
 
 
-def _wrap(a):
-    if -_PI < a <= _PI:
-        return a
-    a = a % _TWO_PI
-    if a > _PI:
-        a -= _TWO_PI
-    return a
+_wrap = rotation.wrap
 
 
 class Arm:
@@ -76,6 +70,9 @@ class Arm:
         tol = tuple(limit_tol_mm if self.sigma[i] else limit_tol_rad for i in range(6))
         self._lo = tuple(lo[i] - tol[i] for i in range(6))
         self._hi = tuple(hi[i] + tol[i] for i in range(6))
+        # the wrist centre is on z0 (IGM case 3) below this distance, mm: the float's
+        # resolution of it (igm.thresholds), from the lengths summed into it
+        self._r_eps = igm.SHOULDER_REL * (self.L3 + 2.0 * self.L4 + max(-lo[1], hi[1]))
 
     # ---------------------------------------------------------------- units
     def to_internal(self, q_user):
@@ -288,7 +285,8 @@ class Arm:
 
     # ---------------------------------------------------------------- IGM
     def ik(self, R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):
-        """Closed-form IGM: every valid q that puts the tool at (R, p).
+        """Closed-form IGM: every valid q that puts the tool at (R, p) (the solution tree:
+        igm.py).
 
         R: 3 row tuples, a rotation within tol_rot (a matrix typed to 4 decimals passes);
         p: mm. Returns a list of q tuples (rad, mm; angles in (-pi, pi]), no duplicates, with
@@ -298,236 +296,16 @@ class Arm:
         Example: q = (0.3, 5, 0.2, 0.4, 0.5, 0.6) -> ik(*fk(q)) == [q] with the default limits
         (the other 7 branches break a limit).
         """
-        out = self._branches(R, p, q_near, limits, tol_mm, tol_rot)
-        if not out:
-            return []
-        n = len(out)
-        if n > 1:
-            # near a degenerate case two branches can coincide: keep one of each
-            i = 1
-            while i < len(out):
-                q = out[i]
-                for j in range(i):
-                    if _close(q, out[j]):
-                        out.pop(i)
-                        break
-                else:
-                    i += 1
-        if verify:
-            keep = []
-            for q in out:
-                Rq, pq = self.fk(q)
-                if _pose_close(Rq, pq, R, p, tol_mm, tol_rot):
-                    keep.append(q)
-            out = keep
-        if q_near is not None and len(out) > 1:
-            out.sort(key=lambda s: self.distance(s, q_near))
-        return out
+        return igm.solve(self, R, p, q_near, limits, tol_mm, tol_rot, verify)
 
     def why(self, R, p, tol_mm=1e-3, tol_rot=1e-3):
         """Why the pose has no valid solution: '' if it has one, else a one-line reason:
         'not a rotation matrix ...', 'out of reach: ...' (the wrist centre's height, or no
-        branch with l2 inside its travel) or 'in reach but outside the joint limits:
-        q1=-120.00deg outside [-90, 90]; ...' (the revolute limits)."""
-        if self._branches(R, p, None, True, tol_mm, tol_rot):
-            return ""
-        try:
-            err = rotation.orthonormality_error(R)
-            det = rotation.det3(R)
-        except (TypeError, IndexError, ValueError):
-            return "not a 3x3 matrix of numbers"
-        if not err <= tol_rot or det <= 0:
-            return ("not a rotation matrix (orthonormality error %.2g, det %.3g; tolerance %g)"
-                    % (err, det, tol_rot))
-        na = sqrt(R[0][2] * R[0][2] + R[1][2] * R[1][2] + R[2][2] * R[2][2])
-        wz = p[2] - self.L4 * R[2][2] / na
-        if abs(wz - self.L1) > self.L3 + tol_mm:
-            return ("out of reach: wrist centre height %.3f mm is outside L1 +- L3 = [%g, %g] mm"
-                    % (wz, self.L1 - self.L3, self.L1 + self.L3))
-        every = self._branches(R, p, None, False, tol_mm, tol_rot)
-        if not every:
-            return "no branch reproduces the pose within %g mm / %g" % (tol_mm, tol_rot)
-        lo = self._lo[1]
-        hi = self._hi[1]
-        if not any(lo <= q[1] <= hi for q in every):
-            # l2's travel is what sets the reach along the arm: no branch fits in it
-            return ("out of reach: l2 would have to be %s mm, its travel is [%g, %g] mm"
-                    % (" or ".join("%.1f" % q[1] for q in every[::2]), self.lo[1], self.hi[1]))
-        return self._limit_reason(every)
-
-    def _branches(self, R, p, q_near, limits, tol_mm, tol_rot):
-        # The report's solution tree: q1 (2 branches) and q3 (2) from the wrist centre,
-        # l2 from both, then q5 (2) with q4 and q6 from 3R6. Branches outside the limits
-        # are cut as soon as their first joint is known.
-        sx, nx, ax = R[0]
-        sy, ny, ay = R[1]
-        sz, nz, az = R[2]
-        hi_t = tol_rot
-        lo_t = -tol_rot
-        # R must be a rotation within tol_rot: a unit, s unit and orthogonal to a, n = a x s
-        # (right-handed). The branches below then reproduce R, so verifyIGM's DGM check
-        # holds by construction (tests check every branch by fk and the NumPy reference).
-        na = ax * ax + ay * ay + az * az
-        if not lo_t <= na - 1.0 <= hi_t:
-            return None
-        na = sqrt(na)
-        ax /= na
-        ay /= na
-        az /= na
-        t = sx * sx + sy * sy + sz * sz - 1.0
-        if not lo_t <= t <= hi_t:
-            return None
-        t = sx * ax + sy * ay + sz * az
-        if not lo_t <= t <= hi_t:
-            return None
-        t = ay * sz - az * sy - nx
-        if not lo_t <= t <= hi_t:
-            return None
-        t = az * sx - ax * sz - ny
-        if not lo_t <= t <= hi_t:
-            return None
-        t = ax * sy - ay * sx - nz
-        if not lo_t <= t <= hi_t:
-            return None
-        L3 = self.L3
-        L4 = self.L4
-        # decoupled problem 1: the wrist centre 0P4 = 0P6 - L4 a
-        wx = p[0] - L4 * ax
-        wy = p[1] - L4 * ay
-        s3 = (p[2] - L4 * az - self.L1) / L3
-        if s3 > 1.0 or s3 < -1.0:
-            if s3 > 1.0 + tol_mm / L3 or s3 < -1.0 - tol_mm / L3:
-                return None
-            s3 = 1.0 if s3 > 0 else -1.0
-        c3a = sqrt((1.0 - s3) * (1.0 + s3))   # better than 1 - s3^2 near +-1
-        r = sqrt(wx * wx + wy * wy)
-        lo = self._lo
-        hi = self._hi
-        elo = self.lo
-        ehi = self.hi
-        if r < tol_mm:
-            # case 3: wrist centre on z0, q1 does not move it: keep q_near's q1; if that
-            # leaves no branch inside the limits, the q1 nearest to it that does
-            t1 = _wrap(q_near[0]) if q_near is not None else 0.0
-            cands = [t1]
-            if limits:
-                grid = [elo[0] + (ehi[0] - elo[0]) * i / 24.0 for i in range(25)]
-                grid.sort(key=lambda v: abs(v - t1))
-                cands += grid
-            tree = [(t, cos(t), sin(t), cos(t) * wy - sin(t) * wx) for t in cands]
-            first_only = True
-        else:
-            c1 = wy / r
-            s1 = -wx / r
-            t1 = atan2(s1, c1)
-            tree = ((t1, c1, s1, r), (t1 - _PI if t1 > 0 else t1 + _PI, -c1, -s1, -r))
-            first_only = False
-        c3s = (c3a, -c3a) if c3a > 1e-12 else (0.0,)
-        d2 = self.d2
-        qn4 = _wrap(q_near[3]) if q_near is not None else 0.0
-        out = []
-        for t1, c1, s1, rho in tree:
-            if first_only and out:
-                break
-            if limits:
-                if not lo[0] <= t1 <= hi[0]:
-                    continue
-                t1 = elo[0] if t1 < elo[0] else (ehi[0] if t1 > ehi[0] else t1)
-            # B = Rz(-q1) R, the entries decoupled problem 2 needs
-            b13 = c1 * ax + s1 * ay
-            b21 = c1 * sy - s1 * sx
-            b22 = c1 * ny - s1 * nx
-            b23 = c1 * ay - s1 * ax
-            w21 = c1 * sx + s1 * sy
-            w22 = c1 * nx + s1 * ny
-            for c3 in c3s:
-                t3 = atan2(s3, c3)
-                l2 = rho - L3 * c3 - d2
-                if limits:
-                    if not (lo[2] <= t3 <= hi[2] and lo[1] <= l2 <= hi[1]):
-                        continue
-                    t3 = elo[2] if t3 < elo[2] else (ehi[2] if t3 > ehi[2] else t3)
-                    l2 = elo[1] if l2 < elo[1] else (ehi[1] if l2 > ehi[1] else l2)
-                # decoupled problem 2 (Paul's method): W = 3R6 = M^T B with M^T rows
-                # (0, -s3, c3), (1, 0, 0), (0, c3, s3); then 4R6 = 3R4^T W
-                w13 = c3 * az - s3 * b23
-                w33 = c3 * b23 + s3 * az
-                w11 = c3 * sz - s3 * b21
-                w12 = c3 * nz - s3 * b22
-                s5 = sqrt(w13 * w13 + b13 * b13)
-                if s5 < WRIST_EPS:
-                    # case 2: q5 = 0 or 180 deg, only q4 -+ q6 matters: q6 = sig + sgn q4;
-                    # q4 nearest q_near's q4 such that both stay inside their limits
-                    sig = atan2(w21, w22)
-                    sgn = -1.0 if w33 > 0 else 1.0
-                    t4 = self._split(sig, sgn, qn4) if limits else qn4
-                    c4 = cos(t4)
-                    s4 = sin(t4)
-                    sols = ((t4, atan2(c4 * w13 + s4 * b13, w33), _wrap(sig + sgn * t4)),)
-                else:
-                    c4 = w13 / s5
-                    s4 = b13 / s5
-                    t4 = atan2(b13, w13)
-                    t5 = atan2(s5, w33)
-                    # the report's q6 given q4 (row 3 of 4R6 = (s6, c6, 0)): well conditioned
-                    # for every q5, unlike atan2 of W's third row which divides by sin q5
-                    t6 = atan2(c4 * w21 - s4 * w11, c4 * w22 - s4 * w12)
-                    sols = ((t4, t5, t6),
-                            (t4 - _PI if t4 > 0 else t4 + _PI, -t5, t6 - _PI if t6 > 0 else t6 + _PI))
-                for t4, t5, t6 in sols:
-                    if limits:
-                        if not (lo[3] <= t4 <= hi[3] and lo[4] <= t5 <= hi[4] and lo[5] <= t6 <= hi[5]):
-                            continue
-                        t4 = elo[3] if t4 < elo[3] else (ehi[3] if t4 > ehi[3] else t4)
-                        t5 = elo[4] if t5 < elo[4] else (ehi[4] if t5 > ehi[4] else t5)
-                        t6 = elo[5] if t6 < elo[5] else (ehi[5] if t6 > ehi[5] else t6)
-                    out.append((t1, l2, t3, t4, t5, t6))
-        return out
-
-    def _split(self, sig, sgn, pref):
-        """At q5 = 0 / 180 deg: the q4 nearest pref with q4 and q6 = wrap(sig + sgn q4) both
-        inside their limits (pref itself when no such q4 exists)."""
-        lo4 = self.lo[3]
-        hi4 = self.hi[3]
-        lo6 = self.lo[5]
-        hi6 = self.hi[5]
-        best = pref
-        bd = -1.0
-        for k in (-1, 0, 1):
-            off = sig + k * _TWO_PI
-            if sgn < 0:
-                a = off - hi6
-                b = off - lo6
-            else:
-                a = lo6 - off
-                b = hi6 - off
-            if a < lo4:
-                a = lo4
-            if b > hi4:
-                b = hi4
-            if a > b:
-                continue
-            c = pref if a <= pref <= b else (a if pref < a else b)
-            d = abs(c - pref)
-            if bd < 0 or d < bd:
-                best = c
-                bd = d
-        return best
-
-    def _limit_reason(self, cands):
-        parts = []
-        for q in cands:
-            j = self.limit_violation(q)
-            if j < 0:
-                continue
-            u = self.to_user(q)
-            unit = "mm" if self.sigma[j] else "deg"
-            lo = self.lo[j] if self.sigma[j] else self.lo[j] / DEG
-            hi = self.hi[j] if self.sigma[j] else self.hi[j] / DEG
-            s = "%s=%.2f%s outside [%g, %g]" % (self.names[j], u[j], unit, lo, hi)
-            if s not in parts:
-                parts.append(s)
-        return "in reach but outside the joint limits: " + "; ".join(parts)
+        branch with l2 inside its travel) or 'in reach but outside the joint limits: ...'
+        naming for each arm configuration (q1, l2, q3) the joints outside their limits and
+        by how much, e.g. '(q1 -120.0deg, l2 15.0mm, q3 30.0deg): q1 is 30.0deg outside
+        [-90, 90]'."""
+        return igm.why(self, R, p, tol_mm, tol_rot)
 
     def distance(self, a, b):
         """Distance between two configurations: wrapped angle differences in rad, and the
@@ -541,30 +319,6 @@ class Arm:
                 d = _wrap(d)
             s += d * d
         return s
-
-
-def _close(a, b, eps=1e-6):
-    for i in range(6):
-        d = a[i] - b[i]
-        if i != 1:
-            d = _wrap(d)
-        if d > eps or d < -eps:
-            return False
-    return True
-
-
-def _pose_close(R1, p1, R2, p2, tol_mm, tol_rot):
-    for i in range(3):
-        d = p1[i] - p2[i]
-        if d > tol_mm or d < -tol_mm:
-            return False
-        a = R1[i]
-        b = R2[i]
-        for j in range(3):
-            d = a[j] - b[j]
-            if d > tol_rot or d < -tol_rot:
-                return False
-    return True
 
 
 def det6(J):

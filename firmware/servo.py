@@ -11,7 +11,9 @@
 #   2000.0
 # The servo is open loop: the firmware slews the pulse at the servo's rated speed
 # (60 deg per speed_s_per_60deg), so the servo keeps up with it and `angle` - the estimate
-# the status reports - is where the horn really is. Out-of-range requests raise ValueError;
+# the status reports - is where the horn really is. A slew is its start plus n steps, not a
+# running sum, and the settle time is integer us: single precision neither skews nor stalls
+# them (docs/float32.md). Out-of-range requests raise ValueError;
 # nothing is clamped.
 # Dead band: a hobby servo leaves its motor off while the horn is within +-b/2 of the
 # angle its pulse asks for (b: the dead band width; the MG995's data sheet says 4-5 us), so
@@ -62,11 +64,16 @@ class Servo:
         self.target = 0.0         # deg, where it is going
         self.enabled = False
         self.known = False        # False after release: someone may have moved the horn
-        self.settle = 0.0         # s left until an enable() jump has surely finished
+        self.settle_us = 0        # us left until an enable() jump has surely finished
         self._last_ns = -1
         self._dt = -1.0
+        self._dt_us = 0
         self._rate = -1.0
         self._step = 0.0
+        self._slew = 0            # the slew under way: -1, 0 (none), +1
+        self._from = 0.0          # deg where it started
+        self._n = 0               # steps since
+        self._at = 0.0            # deg where the last step left the estimate
         if not deadband_us >= 0.0:
             raise ValueError("%s: deadband_us must be >= 0, got %r" % (name, deadband_us))
         self._lead = int(deadband_us * 500.0 + 0.5)   # ns: half the dead band
@@ -153,8 +160,8 @@ class Servo:
             angle = self.angle
         self.check(angle)
         jump = abs(angle - self.angle) if self.known else (self.hi - self.lo)
-        self.settle = jump / self.rate
-        self.known = self.settle <= 0.0
+        self.settle_us = int(jump * 1000000.0 / self.rate + 0.999)   # rounded up
+        self.known = self.settle_us <= 0
         self.angle = float(angle)
         self.target = float(angle)
         self.enabled = True
@@ -170,33 +177,41 @@ class Servo:
         self.known = False
 
     def moving(self):
-        return self.enabled and (self.angle != self.target or self.settle > 0.0)
+        return self.enabled and (self.angle != self.target or self.settle_us > 0)
 
     def update(self, dt):
         """Advance the slewed command by dt seconds and write the pulse if it changed."""
         if not self.enabled:
             return
-        if self.settle > 0.0:
-            self.settle -= dt
-            if self.settle <= 0.0:
-                self.settle = 0.0
+        if dt != self._dt or self.rate != self._rate:   # rarely: keep the step per period
+            self._dt = dt
+            self._dt_us = int(dt * 1000000.0 + 0.5)
+            self._rate = self.rate
+            self._step = self.rate * dt
+            self._slew = 0
+        if self.settle_us > 0:
+            self.settle_us -= self._dt_us
+            if self.settle_us <= 0:
+                self.settle_us = 0
                 self.known = True
         e = self.target - self.angle
         if e == 0.0:
             if self._last_ns < 0:     # a new calibration: the same angle, another pulse
                 self._write()
             return
-        if dt != self._dt or self.rate != self._rate:   # rarely: keep the step per period
-            self._dt = dt
-            self._rate = self.rate
-            self._step = self.rate * dt
         step = self._step
-        if e > step:
-            self.angle += step
-        elif e < -step:
-            self.angle -= step
+        if e > step or e < -step:
+            d = 1 if e > 0.0 else -1
+            if d != self._slew or self.angle != self._at:   # a new slew (or angle was set)
+                self._slew = d
+                self._from = self.angle
+                self._n = 0
+            self._n += 1
+            self.angle = self._from + (d * self._n) * step
+            self._at = self.angle
         else:
             self.angle = self.target
+            self._slew = 0
         self._write()
 
     def _write(self):

@@ -8,6 +8,9 @@
 # Behind the API sits HW, the simulated chip: the plant (sim/plant.py) reads the outputs
 # (pwm_of, level), drives the inputs (drive) and moves time (run_to); PIO state machines
 # (sim/rp2.py), pin IRQs, timers and machine.Encoder run on that clock.
+# Time is an integer count of microseconds (HW.now_us): a float clock stops advancing in
+# single precision (ulp(2^24 us) = 1 us, so 16.8 s in, half-microsecond steps vanish) and
+# the PIO's cycle count would stall after 0.13 s at 125 MHz.
 class _Chip:
     def __init__(self, name, gpios, input_only, fmin, fmax, clock, slices):
         self.name = name
@@ -30,13 +33,13 @@ _ESP32_CHANNELS = 16
 
 
 class _HW:
-    """The simulated chip: levels, outputs, time (us, float) and what runs on that time."""
+    """The simulated chip: levels, outputs, time (integer us) and what runs on that time."""
 
     def __init__(self, chip="rp2"):
         if chip not in CHIPS:
             raise ValueError("unknown chip %r" % chip)
         self.chip = CHIPS[chip]
-        self.now = 0.0           # us of simulated time
+        self.now_us = 0          # simulated time, integer us
         self.version = 0         # bumped whenever an input level changes
         self.hook = None         # real-time mode: called before the firmware reads an input
         self._in_hook = False
@@ -47,7 +50,7 @@ class _HW:
         self.machines = []       # objects with run_to(t_us): PIO state machines
         self.encoders = []       # machine.Encoder instances
         self.timers = []
-        self.irq_latency_us = 30.0   # soft pin IRQ: from the edge to the handler
+        self.irq_latency_us = 30     # soft pin IRQ: from the edge to the handler (integer us)
         self._irqs = []          # (due_us, seq, handler, pin) pending soft IRQs
         self._seq = 0
 
@@ -91,14 +94,14 @@ class _HW:
         if old is None:
             return
         for e in self.encoders:
-            e._edge(gpio, level, self.now)
+            e._edge(gpio, level, self.now_us)
         p = self.pins.get(gpio)
         if p is not None and p._handler is not None:
             want = Pin.IRQ_RISING if level else Pin.IRQ_FALLING
             if p._trigger & want:
                 self._seq += 1
-                lat = 0.0 if p._hard else self.irq_latency_us
-                self._irqs.append((self.now + lat, self._seq, p._handler, p))
+                lat = 0 if p._hard else self.irq_latency_us
+                self._irqs.append((self.now_us + lat, self._seq, p._handler, p))
 
     def release(self, gpio):
         """Nothing outside drives gpio any more."""
@@ -106,13 +109,14 @@ class _HW:
             self.version += 1
 
     def run_to(self, t_us):
-        """Move simulated time to t_us, running IRQs, timers and state machines on the way."""
-        if t_us < self.now:
+        """Move simulated time to t_us (an int), running IRQs, timers and state machines on
+        the way."""
+        if t_us < self.now_us:
             return
         if not self._irqs and not self.timers:
             for m in self.machines:
                 m.run_to(t_us)
-            self.now = t_us
+            self.now_us = t_us
             return
         while True:
             due = t_us
@@ -128,7 +132,7 @@ class _HW:
                 break
             for m in self.machines:
                 m.run_to(first[0])
-            self.now = first[0]
+            self.now_us = first[0]
             if first[2] is None:
                 tm = first[3]
                 tm._next = tm._next + tm._period if tm._mode == Timer.PERIODIC else None
@@ -138,7 +142,7 @@ class _HW:
                 first[2](first[3])
         for m in self.machines:
             m.run_to(t_us)
-        self.now = t_us
+        self.now_us = t_us
 
 
 HW = _HW("rp2")
@@ -378,7 +382,7 @@ class Timer:
         self.id = id
         self._next = None
         self._callback = None
-        self._period = 0.0
+        self._period = 0          # us
         self._mode = Timer.PERIODIC
         if kw:
             self.init(**kw)
@@ -387,17 +391,19 @@ class Timer:
         if freq is not None:
             if not freq > 0:
                 raise ValueError("freq must be > 0")
-            per_us = 1000000.0 / freq
+            per_us = int(1000000 / freq + 0.5)
         elif period is not None:
             if not period > 0:
                 raise ValueError("period must be > 0")
-            per_us = period * 1000.0
+            per_us = int(period * 1000 + 0.5)
         else:
             raise ValueError("give freq or period")
+        if per_us < 1:
+            raise ValueError("period below the simulated clock's 1 us")
         self._mode = mode
         self._period = per_us
         self._callback = callback
-        self._next = HW.now + per_us
+        self._next = HW.now_us + per_us
         if self not in HW.timers:
             HW.timers.append(self)
 
@@ -420,7 +426,7 @@ class Encoder:
         self._count = 0
         self._a = None
         self._b = None
-        self._last = -1.0e12
+        self._last = -(1 << 30)   # us of the last edge
         self.lost = 0            # edges dropped by the glitch filter (for tests)
         if phase_a is not None:
             self.init(phase_a, phase_b, **kw)
@@ -433,7 +439,7 @@ class Encoder:
         self._a = phase_a.id if isinstance(phase_a, Pin) else phase_a
         self._b = phase_b.id if isinstance(phase_b, Pin) else phase_b
         self._phases = phases
-        self._filter_us = filter_ns / 1000.0
+        self._filter_ns = filter_ns
         self._sa = HW.level(self._a)
         self._sb = HW.level(self._b)
         self._sub = 0
@@ -455,7 +461,7 @@ class Encoder:
     def _edge(self, gpio, level, t):
         if gpio != self._a and gpio != self._b:
             return
-        if t - self._last < self._filter_us:
+        if (t - self._last) * 1000 < self._filter_ns:
             self.lost += 1
             self._last = t
             return
@@ -509,4 +515,4 @@ def soft_reset():
 
 
 def sim_now_us():
-    return HW.now
+    return HW.now_us

@@ -15,7 +15,9 @@
 #     every edge, so a PIO program, machine.Encoder or a pin IRQ sees what real edges would be;
 #   - the end-stop switch closes past endstop_mm; the e-stop is a button tests press.
 # The true state (l2, counts, servo angles, ...) is plain attributes for tests to compare
-# with what the firmware believes. Plain floats: it runs under MicroPython too.
+# with what the firmware believes. Plain floats: it runs under MicroPython too, in single
+# precision as well: time is integer us (t_us) and the motor's position whole encoder counts
+# plus a fraction in [0, 1), so no sum grows where float rounding could stall or skew it.
 import math
 
 import machine
@@ -38,6 +40,11 @@ except AttributeError:     # CPython
         return a - b
 
 
+def _us(seconds):
+    """Seconds -> whole microseconds (an int), rounded."""
+    return int(seconds * 1e6 + 0.5)
+
+
 class ServoPlant:
     """A hobby servo: true pulse at -90/+90 on its own scale, horn offset, speed, deadband."""
 
@@ -55,6 +62,10 @@ class ServoPlant:
         self.pulse_us = 0.0                       # last pulse seen (0: none)
         self.driven = False
         self.strained = False                     # ever asked beyond its end stops
+        self._slew = 0                            # direction of the slew under way: -1, 0, +1
+        self._from = 0.0                          # where it started (servo deg)
+        self._us = 0                              # how long ago (us)
+        self._at = None                           # where the last step left the horn
 
     @property
     def angle(self):
@@ -75,8 +86,11 @@ class ServoPlant:
         self.pulse_us = us
         self.driven = True
 
-    def step(self, dt):
+    def step(self, dt_us):
+        """Turn for dt_us (int) microseconds. A slew is its start plus rate times the time
+        since, not a running sum of steps, so single precision neither skews nor stalls it."""
         if not self.driven:
+            self._slew = 0
             return
         tgt = self.target_deg(self.pulse_us)
         if tgt > self.stop_deg or tgt < -self.stop_deg:
@@ -85,12 +99,21 @@ class ServoPlant:
         e = tgt - self.servo_deg
         half = abs(0.5 * self.deadband_us * 180.0 / (self.us_p90 - self.us_m90))
         if -half <= e <= half:
+            self._slew = 0
             return
-        step = self.rate * dt
-        if e > 0.0:
-            self.servo_deg = self.servo_deg + step if e - step > half else tgt - half
-        else:
-            self.servo_deg = self.servo_deg - step if -e - step > half else tgt + half
+        d = 1 if e > 0.0 else -1
+        if d != self._slew or self.servo_deg != self._at:   # a new slew, or the horn was set
+            self._slew = d
+            self._from = self.servo_deg
+            self._us = 0
+        self._us += dt_us
+        x = self._from + d * self.rate * self._us / 1e6
+        if (tgt - x) * d > half:
+            self.servo_deg = x
+        else:                                     # the edge of the dead band: it stops there
+            self.servo_deg = tgt - d * half
+            self._slew = 0
+        self._at = self.servo_deg
 
 
 class Plant:
@@ -104,8 +127,9 @@ class Plant:
         b = p["boards"][board]
         ax = p["axis"]
         self.wiring = b
-        self.t = 0.0
-        self.h = h
+        self.t_us = 0                             # simulated time, integer us
+        self.h_us = _us(h)                        # motor integration step
+        self.h = self.h_us / 1e6
         # ---- servos, true to the params' calibration unless a test says otherwise
         self.servos = {}
         for j in p["joints"]:
@@ -134,9 +158,9 @@ class Plant:
         self.mm_per_rad = ax["lead_mm_per_rev"] / ax["gear_ratio"] / TWO_PI
         self.mdir = -1.0 if ax["motor_invert"] else 1.0    # motor leads swapped: it turns the other way
         self.edir = -1 if ax["encoder_invert"] else 1
-        self.theta = 0.0                          # motor shaft, rad
-        self.omega = 0.0                          # rad/s
-        self.l2_at_0 = l2                         # l2 where theta = 0 (unknown to the firmware)
+        self.omega = 0.0                          # motor shaft, rad/s
+        self.frac = 0.0                           # shaft position past `counts`, in counts [0, 1]
+        self.l2_at_0 = l2                         # l2 at count 0 (unknown to the firmware)
         self.hard = (-24.5, 24.5)                 # mm, the carriage's mechanical stops
         self.jammed = False
         self.volts = 0.0
@@ -146,6 +170,8 @@ class Plant:
         self.pa = e["a"]
         self.pb = e["b"]
         self.counts = 0                           # true count (before encoder_invert)
+        self.k = self.cpr / TWO_PI                # counts per shaft rad
+        self.mm_per_count = self.mm_per_rad / self.k
         self._drive_encoder()
         # ---- switches
         es = b["endstop"]
@@ -162,8 +188,18 @@ class Plant:
 
     # ------------------------------------------------------------------ true state
     @property
+    def t(self):
+        """Simulated time, s."""
+        return self.t_us / 1e6
+
+    @property
+    def theta(self):
+        """The motor shaft, rad."""
+        return (self.counts + self.frac) / self.k
+
+    @property
     def l2(self):
-        return self.l2_at_0 + self.theta * self.mm_per_rad
+        return self.l2_at_0 + (self.counts + self.frac) * self.mm_per_count
 
     def speed_mm_s(self):
         return self.omega * self.mm_per_rad
@@ -223,7 +259,8 @@ class Plant:
             self.hw.drive(self.estop_pin, (0 if pressed else 1) if self.estop_low else (1 if pressed else 0))
 
     # ------------------------------------------------------------------ time
-    def _motor(self, h):
+    def _motor(self, h, h_us):
+        # one integration step of h s (= h_us, an int): speed, hard stops, encoder edges
         w = self.omega
         if self.jammed:
             self.omega = 0.0
@@ -252,48 +289,52 @@ class Plant:
         self.omega = w2
         if w2 == 0.0 and w == 0.0:
             return
-        th0 = self.theta
-        th1 = th0 + 0.5 * (w + w2) * h
-        self.theta = th1
-        k = self.cpr / TWO_PI
-        x0 = th0 * k
-        x1 = th1 * k
-        c1 = math.floor(x1)
-        if c1 == self.counts:
+        # the step in counts, relative to the whole count: small numbers, full precision
+        x0 = self.frac
+        span = 0.5 * (w + w2) * h * self.k
+        x1 = x0 + span
+        if 0.0 <= x1 < 1.0:
+            self.frac = x1
             return
-        t0 = self.t * 1e6
-        span = x1 - x0
-        hus = h * 1e6
-        c = self.counts
-        while c != c1:                            # one edge at a time, at its own instant
-            if c1 > c:
-                edge = c + 1
-                c = c + 1
-            else:
-                edge = c
-                c = c - 1
-            self.hw.run_to(t0 + hus * (edge - x0) / span)
-            self.counts = c
+        n = int(math.floor(x1))                   # whole counts crossed (signed)
+        c0 = self.counts
+        t0 = self.t_us
+        for i in range(n if n > 0 else -n):       # one edge at a time, at its own instant
+            edge = i + 1 if n > 0 else -i         # the edge's position, counts past c0
+            self.hw.run_to(t0 + int(h_us * (edge - x0) / span))
+            self.counts = c0 + i + 1 if n > 0 else c0 - i - 1
             self._drive_encoder()
+        self.frac = x1 - n                        # 1.0 when x1 is a hair below a whole count
 
     def advance(self, dt):
-        """Run the plant (and the simulated chip) for dt seconds of simulated time."""
-        end = self.t + dt
-        while self.t < end - 1e-12:
-            chunk = min(0.001, end - self.t)
+        """Run the plant (and the simulated chip) for dt seconds of simulated time (rounded
+        to the us)."""
+        self.advance_us(_us(dt))
+
+    def advance_us(self, dt_us):
+        """Run the plant (and the simulated chip) for dt_us (int) microseconds: servos every
+        ms at most, the motor every h_us."""
+        end = self.t_us + dt_us
+        while self.t_us < end:
+            chunk = end - self.t_us
+            if chunk > 1000:
+                chunk = 1000
             for n in self.servos:
                 s = self.servos[n]
                 s.read()
                 s.step(chunk)
             self._read_driver()
-            stop = self.t + chunk
-            while self.t < stop - 1e-12:
-                h = min(self.h, stop - self.t)
-                self._motor(h)
-                self.t += h
-                self.hw.run_to(self.t * 1e6)
+            stop = self.t_us + chunk
+            while self.t_us < stop:
+                h = stop - self.t_us
+                if h >= self.h_us:
+                    h = self.h_us
+                    self._motor(self.h, h)
+                else:                              # the end of an advance() not a whole number of steps
+                    self._motor(h / 1e6, h)
+                self.t_us += h
+                self.hw.run_to(self.t_us)
                 self._switches()
-            self.t = stop
 
     def realtime(self, on=True):
         """Real-time mode for a virtual board: every input the firmware reads first brings the
@@ -307,12 +348,13 @@ class Plant:
         if self._rt is None:
             self._rt = now
             return 0.0
-        dt = _ticks_diff(now, self._rt) / 1e6
-        if dt < self.h:
+        dt = _ticks_diff(now, self._rt)
+        if dt < self.h_us:
             return 0.0             # less than one plant step since the last sync: nothing to do
         self._rt = now
-        if dt > max_dt:
-            dt = max_dt
+        top = _us(max_dt)
+        if dt > top:
+            dt = top
         if dt > 0:
-            self.advance(dt)
-        return dt
+            self.advance_us(dt)
+        return dt / 1e6

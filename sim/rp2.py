@@ -10,6 +10,8 @@
 # Covered: jmp (all conditions), wait gpio/pin, in_, out, push, pull, mov (invert, reverse,
 # pc, exec), set x/y, nop, delays, wrap; autopush/autopull; 4-deep FIFOs. Not covered:
 # side-set, irq, pins outputs (a program using them raises NotImplementedError).
+# Cycles are counted in integers: a float count stops at 2^24 in single precision (0.13 s
+# at 125 MHz) and the emulator would spin there for ever.
 import machine
 
 _M32 = 0xFFFFFFFF
@@ -269,7 +271,7 @@ class StateMachine:
             raise ValueError("freq %r is outside %d..%d Hz" % (freq, SYS_CLOCK // 65536 + 1, SYS_CLOCK))
         kw = program.kw
         self.prog = program
-        self.freq = freq
+        self.freq = int(freq)
         self.offset = _load(self.pio, program)
         self.code = [None] * 32
         for i in range(len(program.ins)):
@@ -298,7 +300,7 @@ class StateMachine:
         self.osr = 0
         self.isr_n = 0
         self.osr_n = 32
-        self.cyc = machine.HW.now * self.freq / 1e6
+        self.cyc = self._cycle_at(machine.HW.now_us)
         self.rx = []
         self.tx = []
         self._snap = None
@@ -308,9 +310,15 @@ class StateMachine:
         if v is None:
             return self.active_
         self.active_ = bool(v)
-        self.cyc = max(self.cyc, machine.HW.now * self.freq / 1e6)
+        self.cyc = max(self.cyc, self._cycle_at(machine.HW.now_us))
         self._snap = None
         self._still = None
+
+    def _cycle_at(self, t_us):
+        """The state machine's cycle count at time t_us (integers; split so the product
+        stays a small int on a 64-bit port)."""
+        s, u = divmod(t_us, 1000000)
+        return s * self.freq + u * self.freq // 1000000
 
     # ---- FIFOs
     def put(self, v, shift=0):
@@ -530,7 +538,7 @@ class StateMachine:
                 if self._snap is not None and self._snap[0] == st:
                     loop = self.cyc - self._snap[1]
                     if loop > 0:
-                        n = int((target - self.cyc) / loop)
+                        n = (target - self.cyc) // loop
                         if n > 0:
                             self.cyc += n * loop
                             if self._snap[2] is not None:     # the loop pushes every time round
@@ -559,7 +567,7 @@ class StateMachine:
     def run_to(self, t_us):
         if not self.active_:
             return
-        target = t_us * self.freq / 1e6
+        target = self._cycle_at(t_us)
         st = self._still
         if st is not None:
             if st[0] == machine.HW.version:

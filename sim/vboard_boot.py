@@ -55,32 +55,32 @@ def start(path="shared_params.json", board=None, h=1e-3):
     return PLANT
 
 
-def _trace(plant, p, path, period=0.02):
+def _trace(plant, p, path, period_us=20000):
     """Append the arm's TRUE tool point (the plant's servo angles and l2 through the DGM) to
-    `path` every `period` s of plant time: 't x y z' lines, flushed every second. Tests read
-    it to compare what the arm did with what the firmware believes."""
+    `path` every `period_us` of plant time: 't x y z' lines (t in s), flushed every second.
+    Tests read it to compare what the arm did with what the firmware believes."""
     import kinematics
     arm = kinematics.Arm(p)
     names = [j["name"] for j in p["joints"]]
     f = open(path, "a")
-    state = {"next": 0.0, "flush": 1.0}
+    state = {"next": 0, "flush": 1000000}     # plant time, integer us
     deg = kinematics.DEG
     sync = plant.sync
 
     def hook():
         sync()
-        t = plant.t
+        t = plant.t_us
         if t < state["next"]:
             return
-        state["next"] = t + period
+        state["next"] = t + period_us
         q = []
         for i in range(6):
             s = plant.servos.get(names[i])
             q.append(plant.l2 if s is None else s.angle * deg)
         x, y, z = arm.fk(q)[1]
-        f.write("%.4f %.4f %.4f %.4f\n" % (t, x, y, z))
+        f.write("%d.%06d %.4f %.4f %.4f\n" % (t // 1000000, t % 1000000, x, y, z))
         if t >= state["flush"]:
-            state["flush"] = t + 1.0
+            state["flush"] = t + 1000000
             f.flush()
 
     plant.hw.hook = hook

@@ -2,12 +2,11 @@
 
 Two views of the same question:
   * the reference DH chain (host/reference.py) evaluated in np.float32;
-  * the firmware's OWN fk/ik formulas (firmware/kinematics.py, rotation.py) executed with
-    every intermediate a numpy.float32 scalar: fresh copies of the two modules whose cos,
-    sin, atan2, sqrt (and pi constants) return float32, an Arm whose lengths and limits are
-    float32, q and poses fed in as float32. Under NumPy >= 2 a Python float literal in the
-    firmware's arithmetic is "weak" and does not promote, so nothing silently goes float64
-    (checked: every output is np.float32).
+  * the firmware's OWN fk/ik formulas (firmware/kinematics.py, igm.py, rotation.py)
+    executed with every intermediate a numpy.float32 scalar (tests/f32.py), q and poses fed
+    in as float32 (checked: every output is np.float32).
+The real single-precision interpreter runs the firmware's own tests (tests/fw, tests/fw/tol.py
+and docs/float32.md give the error analysis); this file adds the large seeded sweeps.
 
 Worst values seen (seeded: 2000 uniform configurations inside the limits plus 1299 at the
 singular cases and at the limits, 3299 in all; numpy's float32 libm; errors vs the float64
@@ -27,16 +26,14 @@ Two problems this file found in the first kinematics (fixed; their tests below s
 """
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
-import types
 
-import kinematics as K64
 import f32
+import kinematics as K64
 import numpy as np
 import pytest
-from conftest import FIRMWARE, ROOT
+from conftest import ROOT
 
 from host import reference as ref
 
@@ -46,40 +43,15 @@ N_UNIFORM = 2000
 BUDGET_MM = 0.01
 
 
-# ------------------------------------------------------------------ float32 firmware
-_cos, _sin, _atan2, _sqrt = f32.cos, f32.sin, f32.atan2, f32.sqrt
-
-
-def _load(name: str, path) -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-_to32 = f32.to32
-
-
 @pytest.fixture(scope="module")
-def kin32() -> types.ModuleType:
-    """A private copy of firmware/kinematics.py (and of rotation.py) computing in float32."""
-    rot = _load("rotation_f32", FIRMWARE / "rotation.py")
-    kin = _load("kinematics_f32", FIRMWARE / "kinematics.py")
-    for m in (rot, kin):
-        m.cos, m.sin, m.atan2, m.sqrt = _cos, _sin, _atan2, _sqrt
-        for n in ("pi", "_PI", "_TWO_PI", "DEG"):
-            if hasattr(m, n):
-                setattr(m, n, F32(getattr(m, n)))
-    kin.rotation = rot
-    return kin
+def kin32():
+    """Private float32 copies of firmware/kinematics.py, igm.py and rotation.py (tests/f32.py)."""
+    return f32.load("kinematics")
 
 
 @pytest.fixture(scope="module")
 def arm32(kin32):
-    a = kin32.Arm(P)
-    for k, v in list(vars(a).items()):
-        setattr(a, k, _to32(v))
-    return a
+    return f32.arm(kin32, P)
 
 
 @pytest.fixture(scope="module")

@@ -1,26 +1,23 @@
 """The motion math in single precision, as the boards run it (rp2 / esp32 floats are float32).
 
-As tests/test_float32.py does for the kinematics: private copies of rotation.py,
-kinematics.py, rigm.py, jog.py and statics.py whose cos, sin, atan2, sqrt return
-numpy.float32, an Arm whose lengths and limits are float32, inputs fed in as float32
-(NumPy >= 2: Python float literals do not promote). Results are checked with the float64
+As tests/test_float32.py does for the kinematics: private float32 copies of rotation.py,
+kinematics.py, igm.py, rigm.py, jog.py and statics.py (tests/f32.py), inputs fed in as
+float32. Results are checked with the float64
 reference. Seen: RIGM converges as in double (same iterations) to the same 1e-3 mm /
 1e-5 rad; a jog holds the untouched coordinates within 1e-4 mm / 2e-6 rad; the report's
 torque comes out at 2.593 kgf cm.
 """
 from __future__ import annotations
 
-import importlib.util
 import json
-import types
 import warnings
 
-import kinematics as K64
 import f32
+import kinematics as K64
 import numpy as np
 import pytest
 import rigm as R64
-from conftest import FIRMWARE, ROOT
+from conftest import ROOT
 
 from host import reference as ref
 
@@ -28,38 +25,12 @@ P = json.loads((ROOT / "shared_params.json").read_text())
 F32 = np.float32
 
 
-_cos, _sin, _atan2, _sqrt = f32.cos, f32.sin, f32.atan2, f32.sqrt
-
-
-def _load(name: str, file: str, deps: dict) -> types.ModuleType:
-    spec = importlib.util.spec_from_file_location(name, FIRMWARE / file)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    for n, f in (("cos", _cos), ("sin", _sin), ("atan2", _atan2), ("sqrt", _sqrt)):
-        if hasattr(mod, n):
-            setattr(mod, n, f)
-    for n in ("pi", "_PI", "_TWO_PI", "DEG"):
-        if hasattr(mod, n):
-            setattr(mod, n, F32(getattr(mod, n)))
-    for n, m in deps.items():
-        setattr(mod, n, m)
-    return mod
-
-
-_to32 = f32.to32
-
-
 @pytest.fixture(scope="module")
 def m32():
-    rot = _load("rotation_m32", "rotation.py", {})
-    kin = _load("kinematics_m32", "kinematics.py", {"rotation": rot})
-    rg = _load("rigm_m32", "rigm.py", {"rotation": rot})
-    jg = _load("jog_m32", "jog.py", {"rotation": rot, "rigm": rg})
-    stc = _load("statics_m32", "statics.py", {})
-    arm = kin.Arm(P)
-    for k, v in list(vars(arm).items()):
-        setattr(arm, k, _to32(v))
-    return types.SimpleNamespace(rot=rot, kin=kin, rigm=rg, jog=jg, statics=stc, arm=arm)
+    """Float32 copies of rotation, kinematics, igm, rigm, jog and statics (tests/f32.py)."""
+    mods = f32.load("kinematics", "rigm", "jog", "statics")
+    mods.arm = f32.arm(mods, P)
+    return mods
 
 
 def _pose32(q):
@@ -112,5 +83,9 @@ def test_golden_torque_in_single_precision(m32):
     q = tuple(F32(v) for v in (0.0, 22.0, 0.0, 0.0, 0.0, 0.0))
     tau = st.torques(q, load_kg=F32(0.2))
     kg = m32.statics.to_kgfcm(tau)
-    assert type(tau[2]) is F32 or type(tau[2]) is np.float64
+    # joint 3's figure is computed in float32; joints 1 and 2 are the literal 0.0 (gravity
+    # has no moment about z0 and does not load the horizontal l2: the report's Q1 = Q2 = 0)
+    assert type(tau[2]) is F32 and type(kg[2]) is F32, (type(tau[2]), type(kg[2]))
+    assert all(type(t) is F32 for t in tau[2:]), [type(t) for t in tau]
+    assert tau[0] == 0.0 and tau[1] == 0.0
     assert abs(float(kg[2]) - 2.5926) < 1e-3

@@ -133,7 +133,7 @@ def test_release_and_enable():
     s = make()
     raises(ValueError, s.move, 10.0)   # starts released
     s.enable(0.0)
-    assert not s.known and abs(s.settle - 180.0 / s.rate) < 1e-9   # where was it? assume the worst
+    assert not s.known and s.settle_us == int(180.0 * 1e6 / s.rate + 0.999)   # where was it? assume the worst
     for _ in range(400):
         s.update(0.001)
     assert s.known

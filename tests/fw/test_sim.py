@@ -108,7 +108,7 @@ def test_pio_program_runs_in_the_emulator():
     sm.exec("pull()")
     sm.exec("mov(x, osr)")
     sm.active(1)
-    machine.HW.run_to(8.0)                        # 8 us at 1 MHz: two rounds of 4 cycles
+    machine.HW.run_to(8)                          # 8 us at 1 MHz: two rounds of 4 cycles
     assert sm.rx_fifo() == 2
     assert sm.get() == 999 and sm.get() == 998
     rp2.PIO(0).remove_program()
@@ -142,7 +142,7 @@ def test_pio_encoder_never_loses_counts_at_top_speed():
     pl = plant.Plant(p, "rp2", friction=0.0, load=0.0, reset=False)
     slow = board.QuadPIO(5, 10, 11)
     slow.sm.freq = 40000                          # 40 kHz: a round takes 200..275 us
-    slow.sm.cyc = machine.HW.now * slow.sm.freq / 1e6
+    slow.sm.cyc = slow.sm._cycle_at(machine.HW.now_us)
     m = board.HBridge(8, 9, 20000)
     m.drive(1.0)
     for _ in range(100):
@@ -162,12 +162,12 @@ def test_pcnt_encoder_on_esp32_and_the_irq_fallback():
         pl = plant.Plant(p, "esp32", friction=0.0, load=0.0)
         b = board.Board(p, "esp32")
         assert isinstance(b.encoder, board.QuadIRQ) and b.warnings, b.warnings
-        machine.HW.irq_latency_us = 20.0          # quick IRQs keep up at a gentle speed
+        machine.HW.irq_latency_us = 20            # quick IRQs keep up at a gentle speed
         b.motor.drive(0.2)
         for _ in range(100):
             pl.advance(0.001)
         assert b.encoder.count() == pl.counts, (b.encoder.count(), pl.counts)
-        machine.HW.irq_latency_us = 300.0         # a busy interpreter at full speed: it loses steps
+        machine.HW.irq_latency_us = 300           # a busy interpreter at full speed: it loses steps
         b.motor.drive(1.0)
         for _ in range(200):
             pl.advance(0.001)
@@ -256,18 +256,18 @@ def test_motor_direction_and_screw_numbers():
 def test_timer_and_irq_run_on_simulated_time():
     machine.sim_reset("rp2")
     hits = []
-    t = machine.Timer(period=10, callback=lambda tm: hits.append(machine.HW.now))
+    t = machine.Timer(period=10, callback=lambda tm: hits.append(machine.HW.now_us))
     pin = machine.Pin(12, machine.Pin.IN, machine.Pin.PULL_UP)
     seen = []
-    pin.irq(lambda p: seen.append((machine.HW.now, p.value())), machine.Pin.IRQ_FALLING)
+    pin.irq(lambda p: seen.append((machine.HW.now_us, p.value())), machine.Pin.IRQ_FALLING)
     machine.HW.drive(12, 1)
-    machine.HW.run_to(25000.0)
-    assert hits == [10000.0, 20000.0], hits
+    machine.HW.run_to(25000)
+    assert hits == [10000, 20000], hits
     machine.HW.drive(12, 0)
-    machine.HW.run_to(26000.0)
-    assert seen == [(25000.0 + machine.HW.irq_latency_us, 0)], seen
+    machine.HW.run_to(26000)
+    assert seen == [(25000 + machine.HW.irq_latency_us, 0)], seen
     t.deinit()
-    machine.HW.run_to(50000.0)
+    machine.HW.run_to(50000)
     assert len(hits) == 2
 
 
