@@ -196,9 +196,10 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
             w12 = c3 * nz - s3 * b22
             s5 = sqrt(w13 * w13 + b13 * b13)
             if s5 < WRIST_EPS:
-                # case 2: q5 = 0 or 180 deg, only q4 -+ q6 matters: W's second row is
-                # (sin sig, cos sig, 0) with sig = q6 - sgn q4, so q6 = sig + sgn q4 for
-                # the q4 nearest q_near's q4 that keeps both inside their limits
+                # case 2: q5 = 0 or 180 deg, only q4 + q6 (q4 - q6 at 180 deg) matters: W's
+                # second row is (sin sig, cos sig, 0) with sig = q6 - sgn q4 (sgn = -1 at
+                # q5 = 0), so q6 = sig + sgn q4 for the q4 nearest q_near's q4 that keeps
+                # both inside their limits
                 sig = atan2(w21, w22)
                 sgn = -1.0 if w33 > 0 else 1.0
                 t4 = _split(arm, sig, sgn, qn4) if limits else qn4

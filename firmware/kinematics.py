@@ -32,6 +32,10 @@ SHOULDER = "shoulder"  # case 3: l2 + L3 cos q3 = 0 (wrist centre on the z0 axis
 # below this sin q5 the IGM treats the wrist as singular: 128 machine epsilons of this
 # interpreter's float (1.5e-5 in single, 2.8e-14 in double precision; igm.thresholds)
 WRIST_EPS = igm.WRIST_EPS
+# limit_violation's default tolerance: 8 ulps of pi, the degrees-to-rad rounding of a limit
+# and of a joint value plus the limits' inward rounding (Arm.__init__): 3e-6 rad in single,
+# 5.6e-15 in double precision
+LIMIT_TOL = 8.0 * igm.EPS * pi
 
 _REVOLUTE = const(0)
 _PRISMATIC = const(1)
@@ -60,9 +64,18 @@ class Arm:
         lo = []
         hi = []
         for i in range(6):
-            k = 1.0 if self.sigma[i] else DEG
-            lo.append(joints[i]["min"] * k)
-            hi.append(joints[i]["max"] * k)
+            if self.sigma[i]:                 # l2: mm as given
+                lo.append(float(joints[i]["min"]))
+                hi.append(float(joints[i]["max"]))
+                continue
+            # degrees to rad, rounded inward by an ulp or two: in single precision the
+            # float nearest 90 deg lies past it, on the far side of the elbow singularity
+            # (cos q3 = -4.4e-8), where the linearised motion of the wrist centre reverses
+            e = igm.EPS
+            v = joints[i]["min"] * DEG
+            lo.append(v + (v if v > 0 else -v) * e)
+            v = joints[i]["max"] * DEG
+            hi.append(v - (v if v > 0 else -v) * e)
         self.lo = tuple(lo)
         self.hi = tuple(hi)
         # ik accepts a branch up to this far past a limit (a solution computed exactly at a
@@ -87,8 +100,12 @@ class Arm:
         return (q1 * k, l2, q3 * k, q4 * k, q5 * k, q6 * k)
 
     # ---------------------------------------------------------------- limits
-    def limit_violation(self, q, tol=1e-9):
-        """Index of the first joint outside its limits (tol in rad or mm), or -1."""
+    def limit_violation(self, q, tol=None):
+        """Index of the first joint outside its limits (tol in rad or mm), or -1. The
+        default tol, LIMIT_TOL, is the limits' own rounding: a joint commanded to exactly
+        90 deg in this float counts as inside."""
+        if tol is None:
+            tol = LIMIT_TOL
         lo = self.lo
         hi = self.hi
         for i in range(6):
@@ -96,7 +113,7 @@ class Arm:
                 return i
         return -1
 
-    def within_limits(self, q, tol=1e-9):
+    def within_limits(self, q, tol=None):
         return self.limit_violation(q, tol) < 0
 
     def inside(self, q):

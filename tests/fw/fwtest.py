@@ -14,6 +14,20 @@ def params():
     return P.load(PARAMS_PATH)
 
 
+def report_params(p=None):
+    """The report's limits (its MATLAB model left the revolute joints free): revolute joints
+    +-180 deg, l2 its [-22, 22] mm; from shared_params.json, or a copy of the dict p."""
+    if p is None:
+        p = params()
+    else:
+        import json
+        p = json.loads(json.dumps(p))
+    for j in p["joints"]:
+        if j["type"] == "revolute":
+            j["min"], j["max"] = -180.0, 180.0
+    return p
+
+
 def arm():
     if "arm" not in _cache:
         import kinematics

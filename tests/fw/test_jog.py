@@ -4,6 +4,7 @@ from math import pi, sqrt
 import jog
 import rigm
 import rotation
+import tol
 from fwtest import arm, close
 
 DEG = pi / 180.0
@@ -29,12 +30,13 @@ def test_position_jog_holds_orientation_and_other_axes():
         R, p = pose(a, q)
         # while moving: the lag of one Newton step (two on a new increment, then one from
         # the predicted q) is far below a micrometre and never piles up
-        assert abs(p[1] - p0[1]) < 1e-5 and abs(p[2] - p0[2]) < 1e-5, p
-        assert rot_angle(R, R0) < 1e-7
+        held = 1e-5 + tol.IK_MM            # + the rounding of a step (tol.py)
+        assert abs(p[1] - p0[1]) < held and abs(p[2] - p0[2]) < held, p
+        assert rot_angle(R, R0) < 1e-7 + tol.IK_R
     q, status, scale = J.cartesian(q, (0.0,) * 6)      # settle
     R, p = pose(a, q)
-    close(p, (p0[0] + 40.0, p0[1], p0[2]), 1e-6, "p")
-    assert rot_angle(R, R0) < 1e-9
+    close(p, (p0[0] + 40.0, p0[1], p0[2]), 1e-6 + tol.n_u(41, abs(p0[0]) + 40.0) + tol.IK_MM, "p")
+    assert rot_angle(R, R0) < 1e-9 + tol.IK_R
 
 
 def test_rotation_jog_holds_the_tool_point_base_and_tool_frame():
@@ -49,10 +51,10 @@ def test_rotation_jog_holds_the_tool_point_base_and_tool_frame():
         for _ in range(3):
             q, status, scale = J.cartesian(q, (0.0,) * 6, frame)
         R, p = pose(a, q)
-        close(p, p0, 1e-6, "tool point held")
+        close(p, p0, 1e-6 + tol.IK_MM, "tool point held")
         Rz = rotation.rpy_to_R(0.0, 0.0, 0.2)
         want = rotation.mul(R0, Rz) if frame == jog.TOOL else rotation.mul(Rz, R0)
-        assert rot_angle(R, want) < 1e-8
+        assert rot_angle(R, want) < 1e-8 + tol.n_u(5 * 20) + tol.IK_R
 
 
 def test_tool_frame_translation_goes_along_the_tool_axis():
@@ -66,7 +68,8 @@ def test_tool_frame_translation_goes_along_the_tool_axis():
         q, status, scale = J.cartesian(q, (0.0,) * 6, jog.TOOL)
     R, p = pose(a, q)
     ax = (R0[0][2], R0[1][2], R0[2][2])
-    close(p, (p0[0] + 10 * ax[0], p0[1] + 10 * ax[1], p0[2] + 10 * ax[2]), 1e-6, "along a")
+    close(p, (p0[0] + 10 * ax[0], p0[1] + 10 * ax[1], p0[2] + 10 * ax[2]),
+          1e-6 + tol.n_u(11, tol.LAMBDA) + tol.IK_MM, "along a")
 
 
 def test_home_is_wrist_singular_only_the_lost_directions_are_refused():
@@ -132,8 +135,8 @@ def test_joint_jog():
     q = a.to_internal((0, 20, 0, 0, 89, 0))
     qn, status, scale = J.joint(q, 4, 2 * DEG)
     assert status == "limit:q5"
-    close(qn[4], pi / 2, 1e-12, "q5 on its limit")
-    close(scale, 0.5, 1e-9, "half of the increment")
+    close(qn[4], pi / 2, tol.n_u(6, pi / 2), "q5 on its limit")
+    close(scale, 0.5, tol.n_u(8, (pi / 2) / (2 * DEG)), "half of the increment")
     assert qn[:4] == q[:4] and qn[5] == q[5]
     qn2, status, scale = J.joint(qn, 4, 2 * DEG)
     assert status == "limit:q5" and scale == 0.0 and qn2 == qn
@@ -169,5 +172,5 @@ def test_a_reused_increment_buffer_is_read_afresh():
     buf[1] = 0.0
     q, status, scale = J.cartesian(q, buf)
     R, p = pose(a, q)
-    close(p, (p0[0] + 2.0, p0[1] + 2.0, p0[2]), 1e-6, "p")
-    assert rot_angle(R, R0) < 1e-9
+    close(p, (p0[0] + 2.0, p0[1] + 2.0, p0[2]), 1e-6 + tol.n_u(9, tol.LAMBDA) + tol.IK_MM, "p")
+    assert rot_angle(R, R0) < 1e-9 + tol.IK_R

@@ -4,6 +4,7 @@ from math import pi, sqrt
 import jog
 import motion
 import ramp
+import tol
 from fwtest import arm, close, rng, uniform
 
 DEG = pi / 180.0
@@ -116,8 +117,8 @@ def test_joint_jog_ramps_in_its_own_units():
         last = d
         q = qn
         n += 1
-    close(q[2] - q0[2], 10.0 * DEG, 1e-9, "q3 lands")
-    assert worst <= acc * DT * DT + 1e-9, (worst, acc * DT * DT)
+    close(q[2] - q0[2], 10.0 * DEG, 1e-9 + tol.n_u(n + 2, 0.35), "q3 lands")      # n sums (tol.py)
+    assert worst <= acc * DT * DT + 1e-9 + tol.n_u(4, 0.35), (worst, acc * DT * DT)
     # JOGV 0 stands still (the ramp does not creep)
     m = motion.JogMotion(J, ("joint", 2), None, 0.0, acc)
     q = q0
@@ -135,6 +136,7 @@ def test_stop_speed_lands_exactly():
         adt = uniform(r, 0.01, 10.0)
         dt = uniform(r, 0.001, 0.05)
         v = ramp.stop_speed(dist, adt, dt)
+        v0 = v
         # brake from v by adt per cycle: the steps add up to dist, the last is <= adt dt
         left = dist
         last = 0.0
@@ -144,8 +146,9 @@ def test_stop_speed_lands_exactly():
             left -= last
             v -= adt
             n += 1
-        assert abs(left) <= 1e-9 * (1.0 + dist), (dist, adt, dt, left)
-        assert last <= adt * dt * (1.0 + 1e-9), (last, adt * dt)
+        # + the rounding of this loop's own sums (docs/float32.md, "Lines and moves")
+        assert abs(left) <= 1e-9 * (1.0 + dist) + tol.n_u(18 + 2 * n, dist), (dist, adt, dt, left)
+        assert last <= adt * dt * (1.0 + 1e-9) + tol.n_u(n + 10, v0 * dt), (last, adt * dt)
 
 
 # ------------------------------------------------------------------ lines: speed profile

@@ -4,6 +4,7 @@ from math import cos, pi, sin, sqrt
 import kinematics
 import rigm
 import rotation
+import tol
 from fwtest import arm, close, params, random_q, rng, uniform
 
 DEG = pi / 180.0
@@ -40,7 +41,9 @@ def test_docstring_example():
     stats = []
     qs, status = rigm.solve(a, R, p, (0.25, 3.0, 0.25, 0.3, 0.6, 0.5), stats=stats)
     assert status == rigm.CONVERGED, status
-    close(qs, q, 1e-8, "q")
+    # quadratic convergence takes 0.05 to below 1e-8 in 3 steps; the floor is the rounding
+    # of the residual, which reaches q through the same conditioning as ik's
+    tol.close_q(qs, q, [1e-8 + t for t in tol.ik_joints(a, q)], "q")
     assert stats[0] <= 4, stats
 
 
@@ -51,12 +54,13 @@ def test_fk_axes_matches_arm_fk_and_jacobian_axes():
         q = random_q(r, a)
         R, p, aux = rigm.fk_axes(a, q)
         Ra, pa = a.fk(q)
-        close(R, Ra, 1e-12, "R")
-        close(p, pa, 1e-9, "p")
+        # the same expressions in the same order: equal in any precision
+        close(R, Ra, 0.0, "R")
+        close(p, pa, 0.0, "p")
         J = a.jacobian(q)
-        # angular rows of columns 4 and 5 are z3 and z4
-        close((aux[5], aux[6], aux[3]), (J[3][3], J[4][3], J[5][3]), 1e-12, "z3")
-        close((aux[7], aux[8], aux[9]), (J[3][4], J[4][4], J[5][4]), 1e-12, "z4")
+        # angular rows of columns 4 and 5 are z3 and z4 (again the same expressions)
+        close((aux[5], aux[6], aux[3]), (J[3][3], J[4][3], J[5][3]), 0.0, "z3")
+        close((aux[7], aux[8], aux[9]), (J[3][4], J[4][4], J[5][4]), 0.0, "z4")
 
 
 def test_converges_from_nearby_starts_6d():
@@ -165,18 +169,23 @@ def test_rot_error_is_the_rotation_vector():
         w = (uniform(r, -1.5, 1.5), uniform(r, -1.5, 1.5), uniform(r, -1.5, 1.5))
         R0 = rotation.rpy_to_R(uniform(r, -3, 3), uniform(r, -1.5, 1.5), uniform(r, -3, 3))
         Rt = rotation.mul(rotation.exp(w), R0)
-        close(rigm.rot_error(Rt, R0), w, 1e-9, "w")
-    close(rigm.rot_error(rotation.rpy_to_R(0, 0, 0.1), rotation.IDENTITY), (0, 0, 0.1), 1e-12, "z")
+        # docs/float32.md, "Rotations": Rt's and R0's entries carry ~30 U, the axial part
+        # doubles that, and the angle / (2 sin angle) scale is at most 1 + t / sin t
+        t = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        close(rigm.rot_error(Rt, R0), w, tol.n_u(64, 1.0 + t / sin(t)), "w")
+    close(rigm.rot_error(rotation.rpy_to_R(0, 0, 0.1), rotation.IDENTITY), (0, 0, 0.1),
+          tol.n_u(8, 0.1), "z")
     e = rigm.rot_error(rotation.rpy_to_R(0, 0, pi), rotation.IDENTITY)
-    close(sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), pi, 1e-6, "pi")
+    # at pi the axis comes from the diagonal: sqrt of its 4 U noise, times pi
+    close(sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), pi, 1e-6 + pi * sqrt(tol.n_u(4)), "pi")
     small = rigm.rot_error_small(rotation.rpy_to_R(0.0, 0.0, 0.01), rotation.IDENTITY)
-    close(small, (0.0, 0.0, sin(0.01)), 1e-12, "small")
+    close(small, (0.0, 0.0, sin(0.01)), tol.n_u(8, 0.01), "small")
 
 
 def test_factors_and_nearest_singularity():
     a = arm()
     f = rigm.factors(a, (0.0, 10.0, 0.0, 0.0, 0.5, 0.0))
-    close(f, (1.0, sin(0.5), 74.0 / 118.0), 1e-12, "factors")
+    close(f, (1.0, sin(0.5), 74.0 / 118.0), tol.n_u(4), "factors")
     assert rigm.nearest_singularity(a, (0.0, 10.0, 0.0, 0.0, 0.5, 0.0))[0] == "wrist"
     assert rigm.nearest_singularity(a, (0.0, 10.0, 89 * DEG, 0.0, 0.5, 0.0))[0] == "elbow"
     q3 = 80 * DEG
@@ -189,6 +198,8 @@ def test_apply_step_limits_and_clamps():
     close(q[0], 0.25, 1e-12, "scaled to max_step_rad")
     assert bits == 0
     q, bits = rigm.apply_step(a, (1.5, 21.0, 0.0, 0.0, 0.5, 0.0), (0.2, 4.0, 0.0, 0.0, 0.0, 0.0))
-    close(q[0], pi / 2, 1e-12, "q1 clamped")
-    close(q[1], 22.0, 1e-12, "l2 clamped")
+    close(q[0], a.hi[0], 0.0, "q1 clamped")
+    close(a.hi[0], pi / 2, tol.n_u(6, pi / 2), "q1's limit: 90 deg, rounded inward")
+    assert a.hi[0] < pi / 2
+    close(q[1], 22.0, 0.0, "l2 clamped")
     assert bits == 3, bits

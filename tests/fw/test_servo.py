@@ -7,7 +7,13 @@ import machine
 import persist
 import plant
 import servo
+import tol
 from fwtest import close, params, raises, rng, uniform
+
+# the mapping's rounding (tol.py, docs/float32.md "Servo mapping"): pulses up to 2500 us at
+# 2000 / 180 us per deg
+US = tol.servo_us(2500.0)
+ANGLE = tol.servo_deg(2500.0, 2000.0 / 180.0)
 
 
 def cal(a=-90.0, pa=500.0, b=90.0, pb=2500.0, off=0.0, lo=500.0, hi=2500.0):
@@ -22,28 +28,28 @@ def make(c=None, speed=0.13, name="q3"):
 
 def test_two_point_fit_and_round_trip():
     s = make()
-    close(s.pulse_us(-90.0), 500.0, 1e-9, "-90")
-    close(s.pulse_us(0.0), 1500.0, 1e-9, "0")
-    close(s.pulse_us(45.0), 2000.0, 1e-9, "45")
-    close(s.pulse_us(90.0), 2500.0, 1e-9, "90")
+    close(s.pulse_us(-90.0), 500.0, US, "-90")
+    close(s.pulse_us(0.0), 1500.0, US, "0")
+    close(s.pulse_us(45.0), 2000.0, US, "45")
+    close(s.pulse_us(90.0), 2500.0, US, "90")
     r = rng(4)
     for _ in range(200):
         a = uniform(r, -90.0, 90.0)
-        close(s.angle_of(s.pulse_us(a)), a, 1e-9, "round trip")
+        close(s.angle_of(s.pulse_us(a)), a, ANGLE, "round trip")
     # points that are not the ends: -45 deg -> 1000 us, +60 deg -> 2200 us
     s.set_calibration(cal(-45.0, 1000.0, 60.0, 2200.0, 0.0, 600.0, 2400.0))
     k = 1200.0 / 105.0
-    close(s.pulse_us(0.0), 1000.0 + 45.0 * k, 1e-9, "0 on the -45/+60 line")
-    close(s.pulse_us(60.0), 2200.0, 1e-9, "+60")
-    close(s.range(), ((600.0 - 1000.0) / k - 45.0, (2400.0 - 1000.0) / k - 45.0), 1e-9, "reachable")
+    close(s.pulse_us(0.0), 1000.0 + 45.0 * k, US, "0 on the -45/+60 line")
+    close(s.pulse_us(60.0), 2200.0, US, "+60")
+    close(s.range(), ((600.0 - 1000.0) / k - 45.0, (2400.0 - 1000.0) / k - 45.0), ANGLE, "reachable")
 
 
 def test_reversed_direction():
     s = make(cal(-90.0, 2400.0, 90.0, 600.0, 0.0, 600.0, 2400.0))
-    close(s.pulse_us(-90.0), 2400.0, 1e-9, "-90")
-    close(s.pulse_us(90.0), 600.0, 1e-9, "+90")
-    close(s.pulse_us(30.0), 1500.0 - 30.0 * 10.0, 1e-9, "+30")
-    close(s.range(), (-90.0, 90.0), 1e-9, "range")
+    close(s.pulse_us(-90.0), 2400.0, US, "-90")
+    close(s.pulse_us(90.0), 600.0, US, "+90")
+    close(s.pulse_us(30.0), 1500.0 - 30.0 * 10.0, US, "+30")
+    close(s.range(), (-90.0, 90.0), ANGLE, "range")
     s.enable(30.0)
     assert machine.HW.pwm_of(3).duty_ns() == 1200000
 
@@ -51,9 +57,9 @@ def test_reversed_direction():
 def test_zero_offset_shifts_joint_against_servo():
     # the horn sits 10 deg off: joint 0 is servo +10, so joint +80 is already the servo's +90
     s = make(cal(off=10.0))
-    close(s.pulse_us(0.0), 1500.0 + 10.0 * 2000.0 / 180.0, 1e-9, "0")
-    close(s.pulse_us(80.0), 2500.0, 1e-9, "80")
-    close(s.range(), (-90.0, 80.0), 1e-9, "range")
+    close(s.pulse_us(0.0), 1500.0 + 10.0 * 2000.0 / 180.0, US, "0")
+    close(s.pulse_us(80.0), 2500.0, US, "80")
+    close(s.range(), (-90.0, 80.0), ANGLE, "range")
     s.enable(0.0)
     s.move(80.0)
     e = raises(ValueError, s.move, 85.0)
@@ -83,7 +89,7 @@ def test_bad_calibration_is_refused_and_the_old_one_kept():
     for bad in (cal(pb=500.0), cal(b=-90.0), cal(lo=2500.0, hi=500.0), cal(pa=100.0),
                 cal(off=120.0)):
         raises(ValueError, s.set_calibration, bad)
-        close(s.pulse_us(0.0), 1500.0, 1e-9, "old calibration kept")
+        close(s.pulse_us(0.0), 1500.0, US, "old calibration kept")
     c = cal()
     del c["zero_offset_deg"]
     e = raises(ValueError, s.set_calibration, c)
@@ -111,11 +117,11 @@ def test_rate_limit_is_the_rated_speed():
         s.update(0.001)
     assert s.known and not s.moving()
     s.move(90.0)
-    t = 0.0
-    while t < 0.1 - 1e-9:
+    for _ in range(100):
         s.update(0.001)
-        t += 0.001
-    close(s.angle, rate * 0.1, 1e-6, "after 0.1 s")
+    # a slew is its start plus n steps of rate dt (docs/float32.md, "Servo mapping"):
+    # a few roundings at 90 deg, not one per step
+    close(s.angle, rate * 0.1, tol.n_u(8, 90.0), "after 0.1 s")
     assert s.moving()
     for _ in range(200):
         s.update(0.001)
@@ -126,7 +132,7 @@ def test_rate_limit_is_the_rated_speed():
     s995.move(90.0)
     for _ in range(300):
         s995.update(0.001)
-    close(s995.angle, -90.0 + 300.0 * 0.3, 1e-6, "MG995 at 300 deg/s")
+    close(s995.angle, -90.0 + 300.0 * 0.3, tol.n_u(8, 90.0), "MG995 at 300 deg/s")
 
 
 def test_release_and_enable():
@@ -167,9 +173,9 @@ def test_estimate_matches_the_servo_in_the_plant():
             pl.advance(0.001)
             d = abs(s.angle - truth.angle)
             worst = d if d > worst else worst
-        assert abs(truth.angle - tgt) <= band + 1e-9, (tgt, truth.angle)
+        assert abs(truth.angle - tgt) <= band + tol.n_u(8, 90.0), (tgt, truth.angle)
     # the servo lags the slewed command by at most its deadband and one control period
-    assert worst <= band + s.rate * 0.001 + 1e-6, worst
+    assert worst <= band + s.rate * 0.001 + tol.n_u(16, 90.0), worst
     assert not truth.strained
 
 
@@ -450,4 +456,4 @@ def test_saved_calibration_overrides_the_params():
     assert problem is None and got["q5"] == c and got["q6"] == p["servo_calibration"]["q6"]
     machine.sim_reset("rp2")
     s = servo.from_params(board.servo_pwm(5), p, "q5", got["q5"])
-    close(s.pulse_us(4.0), 1500.0, 1e-9, "offset -4: joint +4 is the servo's centre")
+    close(s.pulse_us(4.0), 1500.0, US, "offset -4: joint +4 is the servo's centre")

@@ -1,6 +1,7 @@
 # test_statics.py - static torques: the report's 2.59 kgf cm, finite differences of the
 # potential energy, the wrench term against Arm.jacobian, margins.
 import statics
+import tol
 from fwtest import arm, close, params, random_q, rng, uniform
 
 G = 9.81
@@ -44,20 +45,27 @@ def test_gravity_part_is_the_gradient_of_the_potential():
     p["links"][3]["com_mm"] = [3.0, -2.0, 10.0]
     st = statics.Statics(a, p)
     r = rng(8)
-    h = 1e-6
+    mass = sum(link["mass_kg"] for link in p["links"])
     for _ in range(25):
         q = random_q(r, a)
         m = uniform(r, 0.0, 0.3)
         tau = st.torques(q, load_kg=m)
+        # V = G sum m z: |d3V/dq3| <= G M LAMBDA (J per rad^3); its rounding is each z's,
+        # an fk-type position (FK_MM), plus the sum's (docs/float32.md, "Statics")
+        M = mass + m
+        scale = 9.81e-3 * M * tol.LAMBDA
+        h, e = tol.fd(scale, 9.81e-3 * M * tol.FK_MM + tol.n_u(8, scale))
         for k in range(6):
             qp = list(q)
             qm = list(q)
             qp[k] += h
             qm[k] -= h
-            g = (potential(a, p, qp, m) - potential(a, p, qm, m)) / (2 * h)
+            g = (potential(a, p, qp, m) - potential(a, p, qm, m)) / (qp[k] - qm[k])
+            lim = e + tol.statics_nm(M)
             if k == 1:
                 g *= 1e3        # per mm -> per m: N
-            close(tau[k], g, 1e-6, "dV/dq%d" % (k + 1))
+                lim *= 1e3
+            close(tau[k], g, lim, "dV/dq%d" % (k + 1))
 
 
 def test_wrench_term_is_minus_J_transpose_w():
@@ -72,22 +80,28 @@ def test_wrench_term_is_minus_J_transpose_w():
         w = tuple(uniform(r, -2.0, 2.0) for _ in range(6))
         tau = st.torques(q, load_kg=0.0, wrench=w)
         J = a.jacobian(q)
+        # both sides round: statics' wrench part, and J's entries (JAC_V mm, JAC_W) times w
+        f = 2.0 * 1.7320508
+        e = tol.statics_nm(0.0, f, f) + tol.JAC_V * 1e-3 * f + tol.JAC_W * f + tol.n_u(6, f)
         for k in range(6):
             lin = 1.0 if k == 1 else 1e-3            # mm/rad -> m/rad
             want = -(sum(J[i][k] * w[i] for i in range(3)) * lin
                      + sum(J[3 + i][k] * w[3 + i] for i in range(3)))
-            close(tau[k], want, 1e-9, "J^T w %d" % k)
-        # force only (3 numbers) is the same as a zero moment
-        close(st.torques(q, 0.0, w[:3]), st.torques(q, 0.0, w[:3] + (0.0, 0.0, 0.0)), 1e-12, "f")
+            close(tau[k], want, e * (1e3 if k == 1 else 1.0), "J^T w %d" % k)
+        # force only (3 numbers) is the same as a zero moment: the same sums plus exact zeros
+        close(st.torques(q, 0.0, w[:3]), st.torques(q, 0.0, w[:3] + (0.0, 0.0, 0.0)), 0.0, "f")
 
 
 def test_load_mass_equals_its_weight_as_a_wrench():
     a = arm()
     st = model()
     r = rng(10)
+    mass = 0.2 + sum(link["mass_kg"] for link in params()["links"])
+    # the gravity sums and the wrench path, each within its own rounding
+    e = tol.statics_nm(mass) + tol.statics_nm(0.0, 0.2 * G)
     for _ in range(20):
         q = random_q(r, a)
-        close(st.torques(q, load_kg=0.2), st.torques(q, 0.0, (0.0, 0.0, -0.2 * G)), 1e-9, "m g")
+        close(st.torques(q, load_kg=0.2), st.torques(q, 0.0, (0.0, 0.0, -0.2 * G)), e, "m g")
 
 
 def test_payload_default_and_units():

@@ -4,6 +4,7 @@ from math import pi, sqrt
 
 import rigm
 import rotation
+import tol
 import trajectory
 from fwtest import arm, close, params
 
@@ -150,10 +151,13 @@ def test_joint_move_respects_speeds_and_arrives_together():
         prev = q0
         peak = [0.0] * 6
         n = 0
+        # a sample is q0 + s d with s from the time law (8 roundings); two samples' difference
+        # over dt, against the speed limit itself rounded (docs/float32.md, "Lines and moves")
+        slack = [2.0 * tol.n_u(10, abs(q0[i]) + abs(q1[i] - q0[i])) / dt for i in range(6)]
         for q in mv.samples(dt):
             for i in range(6):
                 v = abs(q[i] - prev[i]) / dt
-                assert v <= speeds[i] * (1 + 1e-6), (profile, i, v)
+                assert v <= speeds[i] * (1 + tol.n_u(4)) + slack[i], (profile, i, v)
                 peak[i] = max(peak[i], v)
             prev = q
             n += 1
@@ -165,7 +169,8 @@ def test_joint_move_respects_speeds_and_arrives_together():
         for t in (0.1 * mv.duration, 0.5 * mv.duration, 0.9 * mv.duration):
             q = mv.at(t)
             s = [(q[i] - q0[i]) / (q1[i] - q0[i]) for i in range(6)]
-            close(s, [s[0]] * 6, 1e-9, "same fraction")
+            e = max(tol.n_u(6, 1.0 + 2.0 * abs(q0[i]) / abs(q1[i] - q0[i])) for i in range(6))
+            close(s, [s[0]] * 6, 2.0 * e, "same fraction")
 
 
 def test_joint_move_l2_acceleration_and_limits():
@@ -174,7 +179,7 @@ def test_joint_move_l2_acceleration_and_limits():
     mv = trajectory.JointMove(a, speeds, (None, 400.0, None, None, None, None),
                               (0.0,) * 6, (0.0, 4.0, 0.0, 0.0, 0.0, 0.0))
     # 4 mm at 40 mm/s would take 0.13 s; 400 mm/s^2 needs sqrt(4 * 5.33 / 400) = 0.23 s
-    close(mv.duration, sqrt(4.0 * (1 / 0.75 / 0.25) / 400.0), 1e-9, "accel-bound")
+    close(mv.duration, sqrt(4.0 * (1 / 0.75 / 0.25) / 400.0), tol.n_u(12, 0.23), "accel-bound")
     mv = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (0.0, 30.0, 0.0, 0.0, 0.0, 0.0))
     assert mv.status == "limit:l2"
     mv = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (0.0,) * 6)
@@ -182,7 +187,7 @@ def test_joint_move_l2_acceleration_and_limits():
     half = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (1.0, 0, 0, 0, 0, 0),
                                 speed_scale=0.5)
     full = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (1.0, 0, 0, 0, 0, 0))
-    close(half.duration, 2 * full.duration, 1e-12, "speed_scale")
+    close(half.duration, 2 * full.duration, tol.n_u(6, half.duration), "speed_scale")
 
 
 def test_deferred_planning_gives_the_same_verdict():
