@@ -62,6 +62,13 @@ class Statics:
         Example: q = 0 with l2 = 22 mm, load_kg = 0.2 -> joint 3: +0.2543 N m
         (+2.593 kgf cm); joints 1 and 2: 0.
         """
+        # Unrolled on purpose: TORQUE and the payload checks run on the board, where every
+        # list, tuple or loop over frames allocates. In the report's notation (IDM) this is
+        # Gamma = Q(q) + J^T f_e with the sign of Q = dP/dq, P = sum_k m_k g^T r_k, turned
+        # (see the module comment): each Q_k is the horizontal moment about z_{k-1} of the
+        # masses beyond joint k (r_k = 0T_k kr_k, built here from the frame axes x_k, z_k and
+        # origins o_k of 0T_k), summed from the tool inwards, and J^T f_e is (z_{k-1} x
+        # (p6 - o_{k-1})) . F + z_{k-1} . M per revolute joint, z1 . F for l2.
         if load_kg is None:
             load_kg = self.payload_kg
         arm = self.arm

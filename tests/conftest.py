@@ -54,14 +54,9 @@ def arm(params_dict):
 @pytest.fixture(scope="session")
 def report_arm(params_dict):
     """The arm with the report's limits: l2 in [-22, 22] mm, revolute joints free."""
-    import copy
-
+    import fwtest
     import kinematics
-    p = copy.deepcopy(params_dict)
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            j["min"], j["max"] = -180.0, 180.0
-    return kinematics.Arm(p)
+    return kinematics.Arm(fwtest.report_params(params_dict))
 
 
 @pytest.fixture(scope="session")

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 from conftest import ROOT
+from fwtest import report_params as report_limits
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -27,10 +28,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.fixture()
 def report_params(tmp_path, params_dict):
-    p = json.loads(json.dumps(params_dict))
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            j["min"], j["max"] = -180.0, 180.0
+    p = report_limits(params_dict)
     f = tmp_path / "report_limits.json"
     f.write_text(json.dumps(p))
     return str(f)

@@ -60,6 +60,7 @@ def test_read_task_file_missing(tmp_path, arm):
 def test_legs_planned_and_refused_with_the_reason(arm, params_dict):
     import kinematics
     import params
+    from fwtest import report_params
     legs = cli_tasks.plan_legs(arm, GOOD, ["a", "b", "c"])
     assert [leg["ok"] for leg in legs] == [True, True] and legs[0]["length_mm"] > 10
     # a straight line from a to d would pass the wrist singularity: refused, where it fails
@@ -67,11 +68,7 @@ def test_legs_planned_and_refused_with_the_reason(arm, params_dict):
     assert not legs[0]["ok"] and "wrist singularity" in legs[0]["reason"] and " mm" in legs[0]["reason"], legs
     # with free wrist joints the pose of b has a second configuration (q4 and q6 turned by
     # 180 deg, q5 negated): the line gets there in the first one, not the one recorded
-    p = json.loads(json.dumps(params_dict))
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            j["min"], j["max"] = -180.0, 180.0
-    free = kinematics.Arm(params.validate(p))
+    free = kinematics.Arm(params.validate(report_params(params_dict)))
     legs = cli_tasks.plan_legs(free, dict(GOOD, bf=[10, 5, 10, 180, -40, 180]), ["a", "bf"])
     assert not legs[0]["ok"] and "another arm configuration" in legs[0]["reason"], legs
     assert cli_tasks.plan_legs(free, GOOD, ["a", "b"])[0]["ok"]

@@ -2,7 +2,6 @@
 (host/reference.py) on random configurations inside the joint limits."""
 from __future__ import annotations
 
-import copy
 import json
 import math
 
@@ -10,16 +9,14 @@ import kinematics
 import numpy as np
 import pytest
 from conftest import ROOT
+from fwtest import report_params
 from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from host import reference as ref
 
 P = json.loads((ROOT / "shared_params.json").read_text())
-REPORT_P = copy.deepcopy(P)
-for _j in REPORT_P["joints"]:
-    if _j["type"] == "revolute":
-        _j["min"], _j["max"] = -180.0, 180.0
+REPORT_P = report_params(P)
 L1, L3, L4 = 48.0, 64.0, 54.0
 GUI_R = ((0.2960, -0.5000, 0.8140), (-0.1710, -0.8660, -0.4700), (0.9400, 0.0, -0.3420))
 GUI_P = (104.939, -60.587, 61.544)
@@ -281,3 +278,52 @@ def test_gui_matrix_report_limits_four_solutions(report_arm) -> None:
 def test_gui_matrix_default_limits_none(arm) -> None:
     assert arm.ik(GUI_R, GUI_P) == []
     assert arm.why(GUI_R, GUI_P).startswith("in reach but outside the joint limits")
+
+
+def test_the_firmware_tests_reference_poses_are_the_reference() -> None:
+    """tests/fw/ref_poses.py: q exact in any float (multiples of 2^-8 rad, 2^-6 mm), away
+    from the singularities, and every pose the NumPy reference's DGM at that q."""
+    import rigm
+    from ref_poses import POSES
+    arm = kinematics.Arm(P)
+    assert len(POSES) >= 8
+    for q, p, r in POSES:
+        for i, v in enumerate(q):
+            scale = 64 if i == 1 else 256
+            assert v * scale == int(v * scale), (q, i)
+        assert rigm.nearest_singularity(arm, q)[1] >= 0.2, q
+        assert arm.within_limits(q)
+        T = ref.fkine(P, q)
+        np.testing.assert_allclose(p, T[:3, 3], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.reshape(r, (3, 3)), T[:3, :3], rtol=0, atol=1e-15)
+
+
+def _sci(x: float) -> str:
+    return f"{x:.1e}".replace("e-0", "e-")
+
+
+def test_docs_state_the_igm_bands_the_code_uses() -> None:
+    """docs/kinematics.md's table of degenerate cases says what firmware/igm.py does, in
+    single and double precision (it used to say 1e-9 and 'q6 from W's first column' while
+    the code used 1e-5 and q6 from q4)."""
+    import igm
+    doc = (ROOT / "docs" / "kinematics.md").read_text()
+    rows = [line for line in doc.splitlines() if line.startswith("| ") and "(singularity case" in line]
+    shoulder, wrist, elbow = rows
+    assert "singularity case 3" in shoulder and "singularity case 2" in wrist and "singularity case 1" in elbow
+    assert "WRIST_EPS = 128 ε" in wrist and "q6 is derived from it" in wrist
+    assert "first column" not in doc and "1e-9" not in wrist
+    assert "ELBOW_EPS = √(64 ε)" in elbow and "16 ε (L3 + 2 L4 + 22 mm)" in shoulder
+    e = igm.float_eps()
+    assert igm.EPS == e == 2.0 ** -52
+    assert igm.thresholds(e) == (128 * e, math.sqrt(64 * e), 16 * e) == \
+        (igm.WRIST_EPS, igm.ELBOW_EPS, igm.SHOULDER_REL)
+    arm = kinematics.Arm(P)
+    assert arm._r_eps == 16 * e * (L3 + 2 * L4 + 22.0)
+    assert kinematics.WRIST_EPS == igm.WRIST_EPS
+    # the figures quoted for each precision
+    for eps, name in ((2.0 ** -23, "single"), (2.0 ** -52, "double")):
+        w, el, sh = igm.thresholds(eps)
+        assert f"{_sci(w)} {name}" in wrist, (_sci(w), wrist)
+        assert f"{_sci(el)} {name}" in elbow, (_sci(el), elbow)
+        assert f"{_sci(sh * (L3 + 2 * L4 + 22.0))} mm {name}" in shoulder, shoulder

@@ -1,24 +1,20 @@
 """host/workspace.py: reproducible Monte Carlo, membership checked independently."""
 from __future__ import annotations
 
-import copy
 import json
 
 import kinematics
 import numpy as np
 import params as fw_params
 from conftest import ROOT
+from fwtest import report_params
 
 from host import reference as ref
 from host import workspace as ws
 
 P = fw_params.validate(json.loads((ROOT / "shared_params.json").read_text()))
 ARM = kinematics.Arm(P)
-RP = copy.deepcopy(P)
-for _j in RP["joints"]:
-    if _j["type"] == "revolute":
-        _j["min"], _j["max"] = -180.0, 180.0
-REPORT_ARM = kinematics.Arm(RP)
+REPORT_ARM = kinematics.Arm(report_params(P))
 
 
 def test_reproducible_with_a_seed() -> None:

@@ -2,6 +2,7 @@
 import axis
 import board
 import plant
+import tol
 from fwtest import params, raises
 
 DT = 0.001
@@ -52,7 +53,8 @@ def test_20mm_step_settles_within_005mm_in_under_1s_with_small_overshoot():
         assert rec["over"] <= 0.2, (start, target, rec)
         assert abs(pl.l2 - target) <= 0.05 and ax.state == axis.IDLE, (pl.l2, ax.state)
         # what the firmware believes is what the carriage did, to a count or two
-        assert abs(ax.position - pl.l2) <= 2.0 / ax.cpm + 1e-9, (ax.position, pl.l2)
+        # (+ one rounding of each position at 25 mm: docs/float32.md, "The l2 axis")
+        assert abs(ax.position - pl.l2) <= 2.0 / ax.cpm + tol.n_u(4, 25.0), (ax.position, pl.l2)
         print("step %g -> %g mm: settled (0.05 mm) at %.3f s, overshoot %.4f mm, final error %.4f mm"
               % (start, target, rec["settle"], rec["over"], pl.l2 - target))
 
@@ -69,7 +71,7 @@ def test_small_moves_and_speed_limit():
         v = abs(pl.speed_mm_s())
         if v > top[0]:
             top[0] = v
-        assert abs(ax.sp_vel) <= ax.vmax + 1e-9
+        assert abs(ax.sp_vel) <= ax.vmax + tol.n_u(2, ax.vmax)
     run(pl, ax, 0.6, watch)
     assert ax.vmax * 0.9 < top[0] < ax.vmax * 1.1, top[0]
 
@@ -177,5 +179,5 @@ def test_stop_decelerates_and_holds():
     run(pl, ax, 0.5)
     assert ax.state == axis.IDLE
     stop_d = v * v / (2.0 * ax.amax)
-    assert abs(ax.target - (ax.setpoint)) < 1e-9 and stop_d > 1.0
+    assert ax.target == ax.setpoint and stop_d > 1.0         # the generator lands exactly
     assert abs(pl.speed_mm_s()) < 0.5

@@ -5,20 +5,16 @@ import kinematics
 import rigm
 import rotation
 import tol
-from fwtest import arm, close, params, random_q, rng, uniform
+from fwtest import arm, close, random_q, report_params, rng, uniform
 
 DEG = pi / 180.0
 
 
 def wide_arm():
-    p = params()
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            j["min"] = -180.0
-            j["max"] = 180.0
-        else:
-            j["min"] = -60.0
-            j["max"] = 60.0
+    # the report's free revolute joints and a longer l2 travel (+-60 mm)
+    p = report_params()
+    p["joints"][1]["min"] = -60.0
+    p["joints"][1]["max"] = 60.0
     return kinematics.Arm(p)
 
 

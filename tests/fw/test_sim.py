@@ -3,6 +3,7 @@ import board
 import machine
 import plant
 import rp2
+import tol
 from fwtest import close, params, raises
 
 
@@ -185,7 +186,8 @@ def test_servo_follows_its_pulse_at_rated_speed_with_a_deadband():
     assert s.angle == 0.0 and not s.driven        # duty 0: limp
     pwm.duty_ns(2500000)                          # +90
     pl.advance(0.1)
-    close(s.angle, 30.0, 1e-6, "0.1 s at 300 deg/s")
+    # a slew is start + rate * time, a few roundings at 30 deg (docs/float32.md, "Servo mapping")
+    close(s.angle, 30.0, tol.n_u(4, 30.0), "0.1 s at 300 deg/s")
     pl.advance(0.3)
     band = 4.0 * 180.0 / 2000.0
     close(s.angle, 90.0, band, "arrived, to within its deadband")
