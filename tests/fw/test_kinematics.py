@@ -328,7 +328,10 @@ def test_log_exp_round_trip():
         # "Rotations"): angle * 24 U over sin(angle) >= sin(|w|) for |w| <= sqrt(3)
         t = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
         close(rotation.log(rotation.exp(w)), w, tol.n_u(24, 1.0 + t / sin(t)), "log exp")
-    close(rotation.log(rotation.rpy_to_R(0, 0, pi)), (0, 0, pi), 1e-6 if not tol.SINGLE else 1e-3, "pi")
+    # at pi the axis comes from the diagonal, sqrt((R_ii + 1) / 2): the square root of its
+    # 4 U of noise, times pi (docs/float32.md, "Rotations")
+    close(rotation.log(rotation.rpy_to_R(0, 0, pi)), (0, 0, pi),
+          tol.n_u(4, pi) + pi * sqrt(tol.n_u(4)), "pi")
 
 
 def test_ik_output_angles_wrapped():

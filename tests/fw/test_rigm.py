@@ -173,7 +173,7 @@ def test_rot_error_is_the_rotation_vector():
           tol.n_u(8, 0.1), "z")
     e = rigm.rot_error(rotation.rpy_to_R(0, 0, pi), rotation.IDENTITY)
     # at pi the axis comes from the diagonal: sqrt of its 4 U noise, times pi
-    close(sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), pi, 1e-6 + pi * sqrt(tol.n_u(4)), "pi")
+    close(sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]), pi, tol.n_u(4, pi) + pi * sqrt(tol.n_u(4)), "pi")
     small = rigm.rot_error_small(rotation.rpy_to_R(0.0, 0.0, 0.01), rotation.IDENTITY)
     close(small, (0.0, 0.0, sin(0.01)), tol.n_u(8, 0.01), "small")
 

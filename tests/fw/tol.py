@@ -4,7 +4,7 @@
 # the tests run on (2^-24 single, 2^-53 double), found by igm.float_eps (no sys.float_info
 # or repr on MicroPython). The counts n and magnitudes come from docs/float32.md, one
 # section per figure; the tests name the figure they use. Nothing here is tuned to pass:
-# the measured errors (same document) sit 2x to 20x inside these bounds.
+# the measured errors (same document) are at most half of these bounds, in both precisions.
 from igm import EPS, ELBOW_EPS, WRIST_EPS   # the firmware's probe of this float, its IGM bands
 
 U = EPS / 2.0                  # unit roundoff: |fl(x op y) - x op y| <= U |x op y|
@@ -38,26 +38,43 @@ IK_BAND_MM = IK_MM + 54.0 * WRIST_EPS + 64.0 * ELBOW_EPS * ELBOW_EPS / 2.0
 
 def ik_joints(arm, q, pose_mm=FK_MM, pose_r=FK_R):
     """Per-joint bound (rad, mm for l2) on how far the ik branch nearest q lies from q when
-    the pose was known to pose_mm / pose_r (default: computed by fk), section "ik joints":
-    the wrist centre to dw = pose_mm + L4 pose_r + 4 U LAMBDA, then q1 to dw / |rho|, q3 to
-    dw / (L3 |cos q3|), l2 to dw (1 + 1 / |cos q3|), W to dW = pose_r + 32 U + dq1 + dq3,
-    q5 to dW, q4 and q6 to dW / |sin q5|. Inside an IGM band (the pose leaves the joint
-    free, igm.py) the joint is q_near's: its factor counts as 1."""
+    the pose was known to pose_mm / pose_r (default: computed by fk), section "ik joints".
+    The wrist centre is known to dw = pose_mm + L4 pose_r + 4 U LAMBDA, so sin q3 to
+    ds = dw / L3: q3 to ds / |cos q3|, l2 to dw + L3 times q3's error; q1 to dw / |rho|;
+    W = 3R6 to dW = pose_r + 32 U + dq1 + dq3: q5 to dW, q4 and q6 to dW / |sin q5|.
+    Inside an IGM band (igm.py) the joint is q_near's (q = q_near here), except that the
+    elbow band clamps cos q3 into the noisy +-sqrt(1 - sin^2 q3): min(|cos q3|, 2 ds /
+    |cos q3|). Within a factor 2 of a band's edge the computed value may land on either
+    side, so both bounds apply."""
     from math import cos, sin
+    inf = float("inf")
     c3 = abs(cos(q[2]))
     s5 = abs(sin(q[4]))
     rho = abs(q[1] + arm.d2 + arm.L3 * cos(q[2]))
-    if c3 < ELBOW_EPS:
-        c3 = 1.0
-    if s5 < WRIST_EPS:
-        s5 = 1.0
-    if rho <= arm._r_eps:
-        rho = arm.L3
     dw = pose_mm + arm.L4 * pose_r + n_u(4, LAMBDA)
-    d1 = dw / rho
-    d3 = dw / (arm.L3 * c3)
+    ds = dw / arm.L3
+    reg = ds / c3 if c3 > 0.0 else inf            # q3 from atan2(sin q3, +-cos q3)
+    band = min(c3, 2.0 * ds / c3) if c3 > 0.0 else 0.0
+    e = ELBOW_EPS
+    dc = band if c3 < e / 2 else (max(band, reg) if c3 < 2 * e else reg)
+    d3 = dc + n_u(4, 1.0 + abs(q[2]))            # + atan2's own rounding at |q3|
+    dl2 = dw + arm.L3 * dc
+    r = arm._r_eps
+    if rho < r / 2:                               # q1 is q_near's; l2 takes rho's rest
+        d1 = n_u(4, 1.0 + abs(q[0]))
+        dl2 += rho
+    else:
+        d1 = dw / rho if rho >= 2 * r else max(dw / r, dw / rho)
+        if rho < 2 * r:
+            dl2 += rho
     dW = pose_r + n_u(32) + d1 + d3
-    return (d1, dw * (1.0 + 1.0 / c3), d3, dW / s5, dW, dW / s5)
+    w = WRIST_EPS
+    if s5 < w / 2:                                # q4 is q_near's, q6 = sig + sgn q4
+        d4 = n_u(4, 1.0 + abs(q[3]))
+        d6 = 2.0 * dW
+    else:
+        d4 = d6 = dW / s5 if s5 >= 2 * w else dW / w
+    return (d1, dl2, d3, d4, dW, d6)
 
 
 def close_q(a, b, tols, what=""):
