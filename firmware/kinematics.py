@@ -37,10 +37,6 @@ WRIST_EPS = igm.WRIST_EPS
 # 5.6e-15 in double precision
 LIMIT_TOL = 8.0 * igm.EPS * pi
 
-_REVOLUTE = const(0)
-_PRISMATIC = const(1)
-
-
 _wrap = rotation.wrap
 
 

@@ -114,7 +114,9 @@ def test_float32_chain_is_float32_and_close() -> None:
     q = [0.3, 7.0, -0.2, 0.5, 1.1, -2.0]
     T32 = ref.fkine(P, q, dtype=np.float32)
     assert T32.dtype == np.float32
-    assert ref.pose_error(T32, ref.fkine(P, q))[0] < 1e-3
+    # six 4x4 link products (4 products + 4 sums per entry each) and two trig values per
+    # link: 42 roundings at the arm's lengths (188 mm), docs/float32.md's model
+    assert ref.pose_error(T32, ref.fkine(P, q))[0] < 42 * 2.0 ** -24 * 188.0
 
 
 # ------------------------------------------------------------------ Jacobian
