@@ -54,7 +54,6 @@ class Axis:
         self.u0 = float(cfg["deadband_effort"])
         self.band = float(cfg["in_position_mm"])
         self.stall_s = cfg["stall_time_ms"] / 1000.0
-        self._stall_us = int(cfg["stall_time_ms"] * 1000)
         self.stall_u = float(cfg["stall_effort"])
         self.stall_n = int(cfg["stall_counts"])
         self.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
@@ -80,7 +79,9 @@ class Axis:
         self.effort = 0.0
         self.integ = 0.0               # integrator, in effort units
         self._jog = 0.0                # velocity mode speed (homing), 0 = position mode
-        self._stall_t = 0         # us pushing hard without moving (integer: docs/float32.md)
+        # s pushing hard without moving: a float sum, but reset whenever the encoder moves and
+        # never past stall_s (0.25 s), where its step is thousands of ulps (docs/float32.md)
+        self._stall_t = 0.0
         self._stall_c = 0
         self._count = self.c0
         self._phase = 0
@@ -184,7 +185,7 @@ class Axis:
         self.sp_vel = 0.0
         self.integ = 0.0
         self._jog = 0.0
-        self._stall_t = 0
+        self._stall_t = 0.0
         self._stall_c = self._count
 
     def _trip(self, why):
@@ -313,11 +314,11 @@ class Axis:
         au = u if u > 0 else -u
         dc = c - self._stall_c
         if dc >= self.stall_n or dc <= -self.stall_n or au < self.stall_u:
-            self._stall_t = 0
+            self._stall_t = 0.0
             self._stall_c = c
         else:
-            self._stall_t += int(dt * 1000000.0 + 0.5)
-            if self._stall_t >= self._stall_us:
+            self._stall_t += dt
+            if self._stall_t >= self.stall_s:
                 self._trip("stall: effort %.2g for %d ms and the encoder did not move"
                            % (u, int(self.stall_s * 1000)))
                 return

@@ -317,8 +317,8 @@ class StateMachine:
     def _cycle_at(self, t_us):
         """The state machine's cycle count at time t_us (integers; split so the product
         stays a small int on a 64-bit port)."""
-        s, u = divmod(t_us, 1000000)
-        return s * self.freq + u * self.freq // 1000000
+        s = t_us // 1000000            # (no divmod: its tuple would allocate per call)
+        return s * self.freq + (t_us - s * 1000000) * self.freq // 1000000
 
     # ---- FIFOs
     def put(self, v, shift=0):
