@@ -165,6 +165,7 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
         c3s = (c3a, -c3a)
     d2 = arm.d2
     qn4 = _wrap(q_near[3]) if q_near is not None else 0.0
+    weps = WRIST_EPS
     out = []
     for t1, c1, s1, rho in tree:
         if first_only and out:
@@ -195,7 +196,7 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
             w11 = c3 * sz - s3 * b21
             w12 = c3 * nz - s3 * b22
             s5 = sqrt(w13 * w13 + b13 * b13)
-            if s5 < WRIST_EPS:
+            if s5 < weps:
                 # case 2: q5 = 0 or 180 deg, only q4 + q6 (q4 - q6 at 180 deg) matters: W's
                 # second row is (sin sig, cos sig, 0) with sig = q6 - sgn q4 (sgn = -1 at
                 # q5 = 0), so q6 = sig + sgn q4 for the q4 nearest q_near's q4 that keeps
