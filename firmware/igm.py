@@ -43,9 +43,17 @@ EPS = float_eps()
 WRIST_EPS, ELBOW_EPS, SHOULDER_REL = thresholds(EPS)
 
 
-def solve(arm, R, p, q_near, limits, tol_mm, tol_rot, verify):
-    """Arm.ik: every branch, duplicates merged (1e-6), verified by fk on request, nearest
-    to q_near first."""
+def solve(arm, R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):
+    """Arm.ik: the closed-form IGM, every valid q that puts the tool at (R, p).
+
+    R: 3 row tuples, a rotation within tol_rot (a matrix typed to 4 decimals passes);
+    p: mm. Returns a list of q tuples (rad, mm; angles in (-pi, pi]), no duplicates (1e-6),
+    with limits=True only those inside the joint limits, sorted by Arm.distance() to q_near
+    when given. Unreachable -> []; Arm.why() says why. Each branch is built to reproduce
+    (R, p) (report's verifyIGM); verify=True also checks each one by fk within tol_mm /
+    tol_rot. Example: q = (0.3, 5, 0.2, 0.4, 0.5, 0.6) -> arm.ik(*arm.fk(q)) == [q] with the
+    default limits (the other 7 branches break a limit).
+    """
     out = branches(arm, R, p, q_near, limits, tol_mm, tol_rot)
     if not out:
         return []
@@ -260,8 +268,12 @@ def _split(arm, sig, sgn, pref):
 
 
 # ------------------------------------------------------------------------------ why not
-def why(arm, R, p, tol_mm, tol_rot):
-    """Arm.why: '' when the pose has a solution inside the limits, else one line saying why."""
+def why(arm, R, p, tol_mm=1e-3, tol_rot=1e-3):
+    """Arm.why: why the pose has no valid solution: '' if it has one, else a one-line
+    reason: 'not a rotation matrix ...', 'out of reach: ...' (the wrist centre's height, or
+    no branch with l2 inside its travel) or 'in reach but outside the joint limits: ...'
+    naming for each arm configuration (q1, l2, q3) the joints outside their limits and by
+    how much (limit_reason)."""
     if branches(arm, R, p, None, True, tol_mm, tol_rot):
         return ""
     try:

@@ -297,28 +297,11 @@ class Arm:
         return tuple(out)
 
     # ---------------------------------------------------------------- IGM
-    def ik(self, R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):
-        """Closed-form IGM: every valid q that puts the tool at (R, p) (the solution tree:
-        igm.py).
-
-        R: 3 row tuples, a rotation within tol_rot (a matrix typed to 4 decimals passes);
-        p: mm. Returns a list of q tuples (rad, mm; angles in (-pi, pi]), no duplicates, with
-        limits=True only those inside the joint limits, sorted by distance() to q_near when
-        given. Unreachable -> []; why() says why. Each branch is built to reproduce (R, p)
-        (report's verifyIGM); verify=True also checks each one by fk within tol_mm / tol_rot.
-        Example: q = (0.3, 5, 0.2, 0.4, 0.5, 0.6) -> ik(*fk(q)) == [q] with the default limits
-        (the other 7 branches break a limit).
-        """
-        return igm.solve(self, R, p, q_near, limits, tol_mm, tol_rot, verify)
-
-    def why(self, R, p, tol_mm=1e-3, tol_rot=1e-3):
-        """Why the pose has no valid solution: '' if it has one, else a one-line reason:
-        'not a rotation matrix ...', 'out of reach: ...' (the wrist centre's height, or no
-        branch with l2 inside its travel) or 'in reach but outside the joint limits: ...'
-        naming for each arm configuration (q1, l2, q3) the joints outside their limits and
-        by how much, e.g. '(q1 -120.0deg, l2 15.0mm, q3 30.0deg): q1 is 30.0deg outside
-        [-90, 90]'."""
-        return igm.why(self, R, p, tol_mm, tol_rot)
+    # Arm.ik(R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False) and
+    # Arm.why(R, p, tol_mm=1e-3, tol_rot=1e-3): the solution tree's functions in igm.py,
+    # bound here as methods (no extra call on the way in; docstrings there)
+    ik = igm.solve
+    why = igm.why
 
     def distance(self, a, b):
         """Distance between two configurations: wrapped angle differences in rad, and the
