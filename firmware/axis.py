@@ -58,6 +58,7 @@ class Axis:
         self.hback = float(cfg["home_backoff_mm"])
         self.hpos = float(cfg["endstop_mm"])
         self.htime = float(cfg["home_timeout_s"])
+        self._htime_us = int(self.htime * 1000000.0 + 0.5)
         self.htravel = float(cfg["home_travel_mm"])
         # beyond these the carriage is where no command sent it: an overrun fault
         self._lo_x = min(self.lo, self.hpos) - 1.0
@@ -74,11 +75,13 @@ class Axis:
         self.effort = 0.0
         self.integ = 0.0               # integrator, in effort units
         self._jog = 0.0                # velocity mode speed (homing), 0 = position mode
+        # s pushing hard without moving: a float sum, but reset whenever the encoder moves and
+        # never past stall_s (0.25 s), where its step is thousands of ulps (docs/float32.md)
         self._stall_t = 0.0
         self._stall_c = 0
         self._count = self.c0
         self._phase = 0
-        self._ht = 0.0
+        self._ht = 0              # us since homing started
         self._hstart = 0.0
         self._read()
         self.motor.coast()
@@ -120,7 +123,7 @@ class Axis:
             raise ValueError("l2: fault (%s); clear_fault() first" % self.fault)
         self._hold_here()
         self.homed = False
-        self._ht = 0.0
+        self._ht = 0
         self._hstart = self.position
         self.state = HOME
         if self.endstop.closed():
@@ -222,8 +225,8 @@ class Axis:
         self.setpoint = sp
 
     def _home_step(self, dt):
-        self._ht += dt
-        if self._ht > self.htime:
+        self._ht += int(dt * 1000000.0 + 0.5)
+        if self._ht > self._htime_us:
             self._trip("homing timed out after %g s" % self.htime)
             return
         closed = self.endstop.closed()
