@@ -173,7 +173,13 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
         c3s = (c3a, -c3a)
     d2 = arm.d2
     qn4 = _wrap(q_near[3]) if q_near is not None else 0.0
-    weps = WRIST_EPS
+    # the wrist band widens by the rounding of the q1 and q3 this branch computed: W, and
+    # so sin q5, turns with their errors. dq3 = dh / (L3 c3) near the elbow (h rounded to
+    # 3 eps of its terms), dq1 = 4 eps of the wrist centre's terms / r near the shoulder
+    c3b = c3a if c3a > ELBOW_EPS else ELBOW_EPS
+    weps = WRIST_EPS + 3.0 * EPS * (abs(p[2]) + L4 + arm.L1) / (L3 * c3b)
+    if not first_only:
+        weps += 4.0 * EPS * (abs(p[0]) + abs(p[1]) + 2.0 * L4) / r
     out = []
     for t1, c1, s1, rho in tree:
         if first_only and out:

@@ -9,7 +9,8 @@ from typing import Any
 
 import kinematics
 import rotation
-from host.cliutil import UsageError, emit, finite, load_arm, numbers, r, rpy_pose
+from host.cliutil import (UsageError, emit, finite, joint_value, load_arm, numbers, r,
+                          rpy_pose)
 
 DEG = math.pi / 180.0
 Q_NAMES = ("Q1", "L2", "Q3", "Q4", "Q5", "Q6")
@@ -28,7 +29,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                    help="position mm and RPY degrees (R = Rz(yaw) Ry(pitch) Rx(roll))")
     p.add_argument("--matrix", nargs=12, type=finite, metavar="M",
                    help="r11 r12 r13 px r21 r22 r23 py r31 r32 r33 pz (the report's T06 rows)")
-    p.add_argument("--near", nargs=6, type=finite, metavar="Q",
+    p.add_argument("--near", nargs=6, type=joint_value, metavar="Q",
                    help="sort solutions by distance to this configuration (deg, mm)")
     p.add_argument("--batch", action="store_true",
                    help="read JSON lines of 12 matrix numbers from stdin; one result per line")
@@ -43,7 +44,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 
 
 def add_q(p: argparse.ArgumentParser) -> None:
-    p.add_argument("q", nargs="*", type=finite, metavar="Q1 L2 Q3 Q4 Q5 Q6",
+    p.add_argument("q", nargs="*", type=joint_value, metavar="Q1 L2 Q3 Q4 Q5 Q6",
                    help="joint values: degrees, l2 in mm")
 
 

@@ -12,8 +12,8 @@ import rigm
 import rotation
 import statics
 import trajectory
-from host.cliutil import (UsageError, bounded, emit, finite, load_params, output_path, positive,
-                          positive_int, r, rpy_pose)
+from host.cliutil import (UsageError, bounded, emit, finite, joint_value, load_params, output_path,
+                          positive, positive_int, r, rpy_pose)
 
 DEG = math.pi / 180.0
 MAX_LOAD_KG = 1000.0          # far past any servo; beyond it the torques overflow nothing
@@ -26,7 +26,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                        description="Torques the joints must supply to hold the arm still "
                                    "(report's IDM, Gamma = Q(q) + J^T f_e): N m (N for l2), "
                                    "kgf cm (kgf for l2), margin = stall - |torque| in kgf cm.")
-    p.add_argument("q", nargs="*", type=finite, metavar="Q1 L2 Q3 Q4 Q5 Q6",
+    p.add_argument("q", nargs="*", type=joint_value, metavar="Q1 L2 Q3 Q4 Q5 Q6",
                    help="joint values: degrees, l2 in mm")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--load-kg", type=bounded(0.0, MAX_LOAD_KG, "kg"), metavar="M",
@@ -40,7 +40,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                        description="Straight line of the tool point from a start configuration "
                                    "to a pose, orientation slerped, every point solved and "
                                    "checked before anything moves. Exit 1 when refused.")
-    p.add_argument("--start", nargs=6, type=finite, metavar="Q", required=True,
+    p.add_argument("--start", nargs=6, type=joint_value, metavar="Q", required=True,
                    help="start configuration (deg, l2 mm)")
     p.add_argument("--to", nargs=6, type=finite, metavar="V", required=True,
                    help="X Y Z (mm) ROLL PITCH YAW (deg) of the end pose")
@@ -55,7 +55,7 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p = sub.add_parser("rigm", parents=[common], help="iterative IGM from a start configuration",
                        description="Damped least squares from --start to the nearest "
                                    "configuration reaching --to. Exit 1 unless it converges.")
-    p.add_argument("--start", nargs=6, type=finite, metavar="Q", required=True,
+    p.add_argument("--start", nargs=6, type=joint_value, metavar="Q", required=True,
                    help="start configuration (deg, l2 mm)")
     p.add_argument("--to", nargs="+", type=finite, metavar="V", required=True,
                    help="X Y Z (mm) ROLL PITCH YAW (deg); X Y Z alone with --position-only")

@@ -13,8 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from host.cliutil import (UsageError, emit, finite, load_arm, output_path, positive, positive_int, r,
-                          save)
+from host.cliutil import (UsageError, emit, finite, joint_value, load_arm, output_path, positive,
+                          positive_int, r, save)
 
 DEFAULT_POSE_PNG = "pose.png"
 DEFAULT_LINE_PNG = "line.png"
@@ -27,12 +27,12 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                     "PNG, or with --line the joint curves and 3D tool path of a straight line "
                     "from --start (joint values) to --to (X Y Z mm, ROLL PITCH YAW deg). "
                     "Exit 1 when the line is refused.")
-    p.add_argument("q", nargs="*", type=finite, metavar="Q1 L2 Q3 Q4 Q5 Q6",
+    p.add_argument("q", nargs="*", type=joint_value, metavar="Q1 L2 Q3 Q4 Q5 Q6",
                    help="joint values: degrees, l2 in mm")
     p.add_argument("-o", "--output", metavar="FILE",
                    help=f"PNG to write (default {DEFAULT_POSE_PNG}, {DEFAULT_LINE_PNG} with --line)")
     p.add_argument("--line", action="store_true", help="plot a straight tool line")
-    p.add_argument("--start", nargs=6, type=finite, metavar="Q",
+    p.add_argument("--start", nargs=6, type=joint_value, metavar="Q",
                    help="--line: start joint values Q1 L2 Q3 Q4 Q5 Q6 (deg, mm)")
     p.add_argument("--to", nargs=6, type=finite, metavar="P",
                    help="--line: target X Y Z (mm) ROLL PITCH YAW (deg)")

@@ -68,6 +68,13 @@ def bounded(lo: float, hi: float, unit: str = "") -> Callable[[str], float]:
     return parse
 
 
+MAX_JOINT = 1e6      # deg or mm: far past any joint's travel, short of overflowing a product
+
+# argparse type of a joint value (deg, l2 mm): one outside the limits is still drawn or
+# computed (with a note), one of 1e308 would overflow the Jacobian's determinant
+joint_value = bounded(-MAX_JOINT, MAX_JOINT)
+
+
 def positive_int(text: str) -> int:
     try:
         v = int(text)

@@ -122,7 +122,7 @@ def test_line_and_rigm_refuse_an_unreachable_target_at_once(capsys, x):
 
 def test_line_and_rigm_refuse_a_start_outside_the_limits(capsys):
     for cmd in ("line", "rigm"):
-        code, out, _ = run(capsys, cmd, "--start", "0", "1e308", "0", "0", "30", "0",
+        code, out, _ = run(capsys, cmd, "--start", "0", "100", "0", "0", "30", "0",
                            "--to", "10", "100", "90", "0", "-60", "-90")
         assert code == 1 and out.startswith(cmd + " refused: the start is outside the limits: l2")
 

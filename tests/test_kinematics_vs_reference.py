@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from conftest import ROOT
 from fwtest import report_params
-from hypothesis import HealthCheck, assume, event, given, settings
+from hypothesis import HealthCheck, assume, event, example, given, settings
 from hypothesis import strategies as st
 
 from host import reference as ref
@@ -143,6 +143,9 @@ def test_ik_of_fk_contains_q_generic(arm, q) -> None:
 
 @SETTINGS
 @given(q=q_in(P, margin=1e-6))
+# q5 = 0 next to the elbow: q3's rounding (dh / (L3 c3), c3 = 4.8e-4) turned W by 4.8e-13,
+# 17x the fixed wrist band, so q4 came out arbitrary and q6 = 114.6 deg broke its limit
+@example(q=(0.0, 0.0, 1.5703125, 1.0, 0.0, 1.0))
 def test_ik_of_fk_anywhere_in_limits(arm, q) -> None:
     """Also at and near singularities: ik(fk(q), q_near=q) finds q (the IGM keeps q_near's
     q1 / q4 where they are undetermined), fk(ik) = identity within ik's tolerances. (1e-6
