@@ -291,6 +291,9 @@ def joint_limits(params):
     return tuple(speeds), tuple(accels)
 
 
+MIN_MOVE = 1e-12        # rad or mm: a JointMove shorter than this takes no time
+
+
 class JointMove:
     """q_start -> q_end (rad, mm), every joint on the same time law so all arrive together.
 
@@ -298,7 +301,9 @@ class JointMove:
     for accel_frac of the time at each end, cruise between) or "quintic" (10t^3 - 15t^4 +
     6t^5: zero speed and acceleration at both ends). speed_scale in (0, 1] slows the move.
     The duration is the shortest for which no joint exceeds speed_scale times its
-    largest speed (nor, where given, its acceleration).
+    largest speed (nor, where given, its acceleration). A joint moving less than MIN_MOVE
+    (rad or mm, far below any servo's or encoder's step) takes no time: a move made only of
+    such joints has duration 0 and is at q_end at once (a 5e-324 rad move took 5e-324 s).
 
     >>> mv = JointMove(arm, *joint_limits(params), q0, q1)
     >>> mv.duration                                  # s
@@ -330,6 +335,8 @@ class JointMove:
         self.delta = tuple(self.q_end[i] - self.q_start[i] for i in range(6))
         for i in range(6):
             d = abs(self.delta[i])
+            if d < MIN_MOVE:
+                continue
             t = kv * d / (speeds[i] * speed_scale)
             if t > T:
                 T = t

@@ -12,7 +12,7 @@ import rigm
 import statics
 import trajectory
 from conftest import ROOT
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from host import reference as ref
@@ -144,6 +144,8 @@ def test_lines_through_the_wrist_singular_region_are_refused_or_never_jump(a4, q
 @settings(max_examples=40, deadline=None)
 @given(q0=in_limits(), q1=in_limits(), profile=st.sampled_from([trajectory.TRAPEZOID, trajectory.QUINTIC]),
        scale=st.floats(0.2, 1.0))
+# a 5e-324 rad move lasted 5e-324 s, which no time grid resolves: it takes no time now
+@example(q0=(0.0,) * 6, q1=(0.0, 0.0, 0.0, 0.0, 0.0, 5e-324), profile="trapezoid", scale=0.21875)
 def test_joint_moves_respect_max_speeds_and_arrive_together(q0, q1, profile, scale) -> None:
     mv = trajectory.JointMove(ARM, SPEEDS, ACCELS, q0, q1, profile, speed_scale=scale)
     # the servo speeds of the report: MG92B 0.13 s / 60 deg, MG995 0.2 s / 60 deg
