@@ -355,10 +355,28 @@ def loads(text, source="params"):
 
 
 def load(path="shared_params.json"):
-    """Read, decode and validate a parameter file. Raises ParamsError; never returns bad params."""
+    """Read, decode and validate a parameter file. Raises ParamsError; never returns bad params.
+
+    A firmware image can carry its default (module params_default, frozen into the Pico's
+    .uf2 from shared_params.json): it is used only when the flash has no shared_params.json.
+    A file that is there but bad is refused, never replaced by the default."""
     try:
         with open(path) as f:
             text = f.read()
     except (OSError, ValueError) as e:   # ValueError: CPython's UnicodeDecodeError
-        raise ParamsError("%s: cannot read (%s)" % (path, e))
+        text = frozen_default(path, e)
+        if text is None:
+            raise ParamsError("%s: cannot read (%s)" % (path, e))
+        path += " (frozen default)"
     return loads(text, path)
+
+
+def frozen_default(path, error):
+    """The image's frozen shared_params.json text when `path` is that file and is missing."""
+    if path != "shared_params.json" or not isinstance(error, OSError) or error.args[0] != 2:
+        return None                      # only ENOENT: no file there at all
+    try:
+        import params_default
+    except ImportError:
+        return None
+    return params_default.TEXT
