@@ -178,9 +178,10 @@ function patchPIO() {
     pio.run = () => {};                      // never the library's own timer loop
     const read = pio.readUint32.bind(pio);
     const write = pio.writeUint32.bind(pio);
-    pio.readUint32 = (offset) => { catchUp(blk); return read(offset); };
+    pio.readUint32 = (offset) => { catchUp(blk); forgetLoops(blk); return read(offset); };
     pio.writeUint32 = (offset, value) => {
       catchUp(blk);
+      forgetLoops(blk);
       write(offset, value);
       if (offset === 0x000 || (offset >= 0x0c8 && offset <= 0x124)) refreshMachines(blk, offset, value);
     };
@@ -193,7 +194,11 @@ function patchPIO() {
   for (const base of [0x40014, 0x4001c]) {
     const p = mcu.peripherals[base];
     const write = p.writeUint32.bind(p);
-    p.writeUint32 = (offset, value) => { catchUpAll(); write(offset, value); };
+    p.writeUint32 = (offset, value) => {
+      catchUpAll();
+      for (const blk of pioBlocks) forgetLoops(blk);
+      write(offset, value);
+    };
   }
 }
 
@@ -286,6 +291,12 @@ function catchUpAll() {
   for (const blk of pioBlocks) catchUp(blk);
 }
 
+// After anything outside a machine changed (a pin, a register), a loop seen before proves
+// nothing about the next one.
+function forgetLoops(blk) {
+  for (const sm of blk.sms) sm.snap = null;
+}
+
 // A block must be stepped eagerly when something outside the CPU watches it: its interrupts
 // or output pins. Otherwise stepping waits until the CPU or a pin change needs it.
 function eager(blk) {
@@ -371,6 +382,7 @@ function feedHost() {
 
 function setInput(gpio, level) {
   catchUpAll();
+  for (const blk of pioBlocks) forgetLoops(blk);
   mcu.gpio[gpio].setInputValue(!!level);
 }
 
