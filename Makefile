@@ -7,7 +7,7 @@ PARAMS ?= shared_params.json
 
 PORT ?=
 
-.PHONY: run test bench bench-anchors console flash demo vboard clean
+.PHONY: run test test-pico bench bench-pico bench-anchors console flash demo vboard firmware clean
 
 $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -33,8 +33,31 @@ flash: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/python -m host demo --params $(PARAMS)
 
-test: $(STAMP)
+test: $(STAMP) firmware
 	$(BIN)/python -m pytest -q
+
+# The Pico image (docs/board.md): MicroPython v1.28.0's rp2 port with the firmware frozen in,
+# and rp2040js (pinned in pico/package-lock.json) for the emulated Pico that runs it
+PICO_UF2 := build/robotworks-pico.uf2
+PICO_NODE := build/pico/node/.installed
+$(PICO_UF2): $(wildcard firmware/*.py) shared_params.json boards/manifest.py boards/rp2/manifest.py boards/rp2/build.sh
+	boards/rp2/build.sh $@
+
+$(PICO_NODE): pico/package.json pico/package-lock.json
+	tools/toolchain.sh node
+	mkdir -p $(dir $@)
+	cp pico/package.json pico/package-lock.json $(dir $@)
+	cd $(dir $@) && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+firmware: $(PICO_UF2) $(PICO_NODE)
+
+# every Pico test (make test runs the smoke set, tests/test_pico.py)
+test-pico: $(STAMP) firmware
+	$(BIN)/python -m pytest -q -m "pico_full or not pico_full" tests/test_pico.py tests/test_pico_full.py
+
+bench-pico: $(STAMP) firmware
+	$(BIN)/python -m host.bench_pico
 
 bench: $(STAMP)
 	$(BIN)/python -m host.bench $(if $(PORT),--port $(PORT))

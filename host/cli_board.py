@@ -6,6 +6,8 @@ import sys
 
 from host.cliutil import UsageError, emit
 
+TARGETS = ("unix", "qemu", "pico")
+
 
 def heap_size(text: str) -> int:
     from host.vboard import parse_size
@@ -22,6 +24,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                     "(sim/), in a folder playing the board's flash, on a pseudo-terminal. The "
                     "first line printed is the serial port (with --json: a JSON object with "
                     "port, flash, heap, pid). Runs until SIGINT/SIGTERM. See docs/vboard.md.")
+    p.add_argument("--target", choices=TARGETS, default="unix",
+                   help="what runs the firmware: unix (default) the MicroPython unix port with "
+                        "the mock machine; pico build/robotworks-pico.uf2 on an emulated RP2040 "
+                        "with the arm on its pins (make firmware; docs/board.md)")
     p.add_argument("--chip", choices=("esp32", "rp2"), default="esp32",
                    help="whose pins the simulated arm is wired to (default esp32: its encoder "
                         "is cheap to simulate in real time; rp2 runs the PIO emulator)")
@@ -59,8 +65,16 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
 def cmd_vboard(args: argparse.Namespace) -> int:
     from host.vboard import DEFAULT_HEAP, VBoardError, VirtualBoard
     try:
-        board = VirtualBoard(flash=args.flash, blank=args.blank,
-                             heap=args.heap or DEFAULT_HEAP, params=args.params, chip=args.chip)
+        if args.target == "pico":
+            from host.vboard_pico import PicoBoard
+            if args.heap is not None:
+                raise UsageError("--heap: the pico target has the image's own heap (245 888 bytes)")
+            board = PicoBoard(flash=args.flash, blank=args.blank, params=args.params)
+        elif args.target == "qemu":
+            raise VBoardError("--target qemu is not built on this branch (issue 10)")
+        else:
+            board = VirtualBoard(flash=args.flash, blank=args.blank,
+                                 heap=args.heap or DEFAULT_HEAP, params=args.params, chip=args.chip)
         if sys.stderr.isatty():
             sys.stderr.write("virtual board: connect to the port printed below; stop with Ctrl-C\n")
         board.run(announce=sys.stdout, json_line=args.json)
