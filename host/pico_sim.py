@@ -50,9 +50,10 @@ def _sim_modules():
 class PwmView:
     """A chip PWM output as sim/plant.py reads it: _freq (Hz), high_ns(), fraction()."""
 
-    def __init__(self, period_ns: float, high_ns: float) -> None:
+    def __init__(self, period_ns: float, high_ns: float, tick_ns: float = 0.0) -> None:
         self.period = period_ns
         self.high = high_ns
+        self.tick = tick_ns             # one count of the slice's counter: the resolution
         self._freq = 1e9 / period_ns if period_ns > 0 else None
 
     def high_ns(self) -> float:
@@ -102,7 +103,7 @@ class PicoPins:
         self.out.pop(gpio, None)
         pwm = desc.get("pwm")
         if pwm:
-            self.pwms[gpio] = PwmView(float(pwm[0]), float(pwm[1]))
+            self.pwms[gpio] = PwmView(*(float(v) for v in pwm))
         elif "level" in desc:
             self.out[gpio] = int(desc["level"])
 
@@ -270,6 +271,26 @@ class PicoSim:
         m = self.expect(rb"(?m)^(ok|error:\d+)\r*$", timeout, since)
         return bytes(self.serial[since:m.end()]).decode(errors="replace")
 
+    def status(self, timeout: float = 1.0) -> str:
+        """Send `?` and return the status report (<...>)."""
+        since = len(self.serial)
+        self.write(b"?")
+        return self.expect(rb"<[^>\r\n]*>", timeout, since).group().decode()
+
+    def wait_state(self, states: Iterable[str] = ("Idle",), timeout: float = 10.0,
+                   poll: float = 0.05) -> str:
+        """Poll `?` every `poll` s of emulated time until the state is one of `states`; the
+        report. TimeoutError after `timeout` emulated seconds."""
+        want = tuple(states)
+        end = self.cycle + cycles(timeout)
+        while True:
+            st = self.status()
+            if st[1:].split("|")[0].split(":")[0] in want:
+                return st
+            if self.cycle >= end:
+                raise TimeoutError(f"state {want}: not within {timeout:g} s (last {st})")
+            self.advance(poll)
+
     def exec_raw(self, code: str, timeout: float = 10.0) -> str:
         """Run code at the raw REPL (stopping the firmware); its output. RuntimeError with the
         traceback when it raised."""
@@ -285,6 +306,14 @@ class PicoSim:
         if err.strip():
             raise RuntimeError(err.strip())
         return out
+
+    def resume(self, timeout: float = 3.0) -> None:
+        """From the raw REPL back to the firmware: friendly REPL, soft reset, main.py's banner."""
+        since = len(self.serial)
+        self.write(b"\x02")
+        self.expect(rb">>> ", timeout, since)
+        self.write(b"\x04")
+        self.expect(rb"Grbl 1\.1h", timeout, since)
 
     # ------------------------------------------------------------------ life cycle
     def state(self) -> dict:

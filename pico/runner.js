@@ -359,7 +359,8 @@ function pinOutput(gpio) {
     const periodCycles = (top + 1) * ph * div;
     const highCycles = Math.min(cc, top + 1) * ph * div;
     const hi = inv ? periodCycles - highCycles : highCycles;
-    return `{"pwm":[${periodCycles * NS_PER_CYCLE},${hi * NS_PER_CYCLE}]}`;
+    // [period, high time, one count of the slice's counter], ns
+    return `{"pwm":[${periodCycles * NS_PER_CYCLE},${hi * NS_PER_CYCLE},${ph * div * NS_PER_CYCLE}]}`;
   }
   if (f === FUNC_SIO && pin.outputEnable) return `{"level":${pin.outputValue ? 1 : 0}}`;
   return '{}';
