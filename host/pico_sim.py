@@ -242,6 +242,10 @@ class PicoSim:
         """Bytes from the host into the USB CDC, now."""
         self._took(self.chip.write(data))
 
+    def watch(self, gpio: int, on: bool = True) -> None:
+        """Record every edge on output pin gpio in self.edges: (cycle, gpio, level)."""
+        self._took(self.chip.watch(gpio, on))
+
     def arrived(self, offset: int) -> int:
         """The cycle at which serial byte `offset` arrived."""
         cyc = 0

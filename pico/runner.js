@@ -119,8 +119,16 @@ function newChip() {
   patchVreg(chipBase === 0);
   patchPIO();
   patchFlashROM();
-  mcu.peripherals[0x40058 >> 0].onWatchdogTrigger = () => { pendingReset = 'watchdog'; };
+  const wd = mcu.peripherals[0x40058];
+  wd.onWatchdogTrigger = () => {
+    // the chip resets here; stop the timer, whose alarm would otherwise fire again at once
+    // (the library reschedules it at the same instant, forever)
+    wd.alarm.enable = false;
+    wd.timer.enable = false;
+    pendingReset = 'watchdog';
+  };
   mcu.pwm.gpioSet = wrapGpioSet(mcu.pwm.gpioSet.bind(mcu.pwm));
+  for (const [g, level] of extLevels) mcu.gpio[g].setInputValue(level);
   cdc = new USBCDC(mcu.usbCtrl);
   cdc.onSerialData = (buf) => send('O ' + Buffer.from(buf).toString('hex'));
   cdc.onDeviceConnected = () => send('L usb cdc connected');
@@ -381,7 +389,9 @@ function feedHost() {
   while (hostQueue.length && cdc.txFIFO.itemCount < cdc.txFIFO.size) cdc.sendSerialByte(hostQueue.shift());
 }
 
+const extLevels = new Map();   // gpio -> level the outside drives: it outlives a chip reset
 function setInput(gpio, level) {
+  extLevels.set(gpio, !!level);
   catchUpAll();
   for (const blk of pioBlocks) forgetLoops(blk);
   mcu.gpio[gpio].setInputValue(!!level);
