@@ -295,14 +295,18 @@ class PicoSim:
                 raise TimeoutError(f"state {want}: not within {timeout:g} s (last {st})")
             self.advance(poll)
 
-    def exec_raw(self, code: str, timeout: float = 10.0) -> str:
+    def exec_raw(self, code: str, timeout: float = 10.0, fresh: bool = False) -> str:
         """Run code at the raw REPL (stopping the firmware); its output. RuntimeError with the
-        traceback when it raised."""
+        traceback when it raised. fresh: soft-reset first (an empty heap, no globals left)."""
         since = len(self.serial)
         self.write(b"\r\x03\x03")
         self.advance(0.05)
         self.write(b"\x01")
         self.expect(rb"raw REPL; CTRL-B to exit\r\n>", timeout, since)
+        if fresh:
+            since = len(self.serial)
+            self.write(b"\x04")
+            self.expect(rb"soft reboot\r\n[\s\S]*raw REPL; CTRL-B to exit\r\n>", timeout, since)
         since = len(self.serial)
         self.write(code.encode() + b"\x04")
         m = self.expect(rb"OK([\s\S]*?)\x04([\s\S]*?)\x04>", timeout, since)
