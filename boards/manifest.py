@@ -1,5 +1,6 @@
-# manifest.py - freeze the RobotWorks firmware (firmware/*.py) into a MicroPython image, any port.
-#
-# A port's own manifest includes this one (boards/rp2/manifest.py does). Frozen modules are
-# bytecode in flash: imports cost no RAM for the code and no filesystem.
-freeze("../firmware")
+# Freezes the firmware into a port's build (FROZEN_MANIFEST=/abs/path/boards/manifest.py, or
+# include() it): firmware/*.py but main.py and boot.py, which stay files on the flash.
+import os
+
+freeze("../firmware", tuple(sorted(n for n in os.listdir("../firmware")
+                                   if n.endswith(".py") and n not in ("main.py", "boot.py"))))

@@ -395,7 +395,7 @@ class App:
         if not d <= reach * reach * 4.0:   # also refuses nan and coordinates that overflow
             raise P.ProtocolError(P.E_TRAVEL if jog else P.E_UNREACHABLE,
                                   "the target is %s mm from the shoulder; the arm reaches %.0f mm"
-                                  % ("%.0f" % (d ** 0.5) if d < float("inf") else "far more than 1e150", reach))
+                                  % ("%.0f" % (d ** 0.5) if d < 1e30 else "far more than 1e15", reach))
         line = trajectory.Line(self.arm, self.q_plan, R, p, defer=True)
         feed = (feed_mm_min or self.feed_mm_min) / 60.0
         self.job = (line, feed, jog)

@@ -6,8 +6,6 @@ import sys
 
 from host.cliutil import UsageError, emit
 
-TARGETS = ("unix", "qemu", "pico")
-
 
 def heap_size(text: str) -> int:
     from host.vboard import parse_size
@@ -24,10 +22,10 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
                     "(sim/), in a folder playing the board's flash, on a pseudo-terminal. The "
                     "first line printed is the serial port (with --json: a JSON object with "
                     "port, flash, heap, pid). Runs until SIGINT/SIGTERM. See docs/vboard.md.")
-    p.add_argument("--target", choices=TARGETS, default="unix",
-                   help="what runs the firmware: unix (default) the MicroPython unix port with "
-                        "the mock machine; pico build/robotworks-pico.uf2 on an emulated RP2040 "
-                        "with the arm on its pins (make firmware; docs/board.md)")
+    p.add_argument("--target", choices=tuple(BOARDS), default="unix",
+                   help="what runs the firmware: unix (default) the MicroPython unix port; qemu "
+                        "MicroPython's bare-metal build for ARMv6-M under QEMU (docs/board.md); "
+                        "pico MicroPython's rp2 firmware in an RP2040 emulator")
     p.add_argument("--chip", choices=("esp32", "rp2"), default="esp32",
                    help="whose pins the simulated arm is wired to (default esp32: its encoder "
                         "is cheap to simulate in real time; rp2 runs the PIO emulator)")
@@ -62,19 +60,24 @@ def register(sub: argparse._SubParsersAction, common: argparse.ArgumentParser) -
     p.set_defaults(func=cmd_flash)
 
 
+# --target: the supervisor class of each kind of virtual board (module, class)
+BOARDS = {"unix": ("host.vboard", "VirtualBoard"), "qemu": ("host.vboard_qemu", "QemuBoard"),
+          "pico": ("host.vboard_pico", "PicoBoard")}
+
+
 def cmd_vboard(args: argparse.Namespace) -> int:
-    from host.vboard import DEFAULT_HEAP, VBoardError, VirtualBoard
+    import importlib
+
+    from host.vboard import VBoardError
+    module, name = BOARDS[args.target]
     try:
-        if args.target == "pico":
-            from host.vboard_pico import PicoBoard
-            if args.heap is not None:
-                raise UsageError("--heap: the pico target has the image's own heap (245 888 bytes)")
-            board = PicoBoard(flash=args.flash, blank=args.blank, params=args.params)
-        elif args.target == "qemu":
-            raise VBoardError("--target qemu is not built on this branch (issue 10)")
-        else:
-            board = VirtualBoard(flash=args.flash, blank=args.blank,
-                                 heap=args.heap or DEFAULT_HEAP, params=args.params, chip=args.chip)
+        cls = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError):
+        sys.stderr.write(f"robotworks vboard: error: --target {args.target} is not available here\n")
+        return 1
+    try:
+        kw = {"heap": args.heap} if args.heap else {}
+        board = cls(flash=args.flash, blank=args.blank, params=args.params, chip=args.chip, **kw)
         if sys.stderr.isatty():
             sys.stderr.write("virtual board: connect to the port printed below; stop with Ctrl-C\n")
         board.run(announce=sys.stdout, json_line=args.json)

@@ -44,7 +44,11 @@ class PicoBoard:
     """
 
     def __init__(self, flash: str | Path | None = None, blank: bool = False,
-                 params: str | Path = PARAMS, uf2: str | Path = UF2) -> None:
+                 params: str | Path = PARAMS, uf2: str | Path = UF2, chip: str = "rp2",
+                 heap: int | None = None) -> None:
+        # chip: the unix board's choice of pin map; a Pico has its own (boards.rp2)
+        if heap is not None:
+            raise VBoardError("--heap: the pico target has its image's own heap (245 888 bytes)")
         self.blank = blank
         self.params = Path(params)
         self.uf2 = Path(uf2)
