@@ -18,7 +18,7 @@ import signal
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Iterable
 
 ROOT = Path(__file__).resolve().parent.parent
 HZ = 125_000_000                                # the RP2040's clk_sys as MicroPython sets it
@@ -212,6 +212,3 @@ def cycles(seconds: float) -> int:
     """Seconds of emulated time as RP2040 cycles."""
     return int(round(seconds * HZ))
 
-
-def sorted_edges(edges: Sequence[tuple[int, int, int]]) -> list[tuple[int, int, int]]:
-    return sorted(edges, key=lambda e: e[0])

@@ -118,6 +118,7 @@ function newChip() {
   for (const pin of mcu.gpio) pin.padValue = PAD_RESET;
   patchVreg(chipBase === 0);
   patchPIO();
+  refreshEager();
   patchFlashROM();
   const wd = mcu.peripherals[0x40058];
   wd.onWatchdogTrigger = () => {
@@ -192,6 +193,7 @@ function patchPIO() {
       forgetLoops(blk);
       write(offset, value);
       if (offset === 0x000 || (offset >= 0x0c8 && offset <= 0x124)) refreshMachines(blk, offset, value);
+      refreshEager();
     };
     for (const sm of pio.machines) {
       sm.at = 0;
@@ -288,6 +290,7 @@ function stepBlock(blk, upTo) {
   }
   blk.pio.checkChangedPins();
   blk.upTo = upTo;
+  if (blk.pio.pinDirections && !eagerBlocks.includes(blk)) refreshEager();
 }
 
 function catchUp(blk) {
@@ -397,10 +400,20 @@ function setInput(gpio, level) {
   mcu.gpio[gpio].setInputValue(!!level);
 }
 
+let eagerBlocks = [];       // PIO blocks that must be stepped with every instruction
+function refreshEager() {
+  eagerBlocks = pioBlocks.filter(eager);
+}
+
 function advance(cycles) {
   T += cycles;
-  mcu.clock.tick(cycles * NS_PER_CYCLE);
-  for (const blk of pioBlocks) if (eager(blk)) stepBlock(blk, T);
+  // SimulationClock.tick, without its call when no alarm falls due (the hot path)
+  const clk = mcu.clock;
+  const to = clk.nanosCounter + cycles * NS_PER_CYCLE;
+  const next = clk.nextAlarm;
+  if (next && next.nanos <= to) clk.tick(cycles * NS_PER_CYCLE);
+  else clk.nanosCounter = to;
+  for (let i = 0; i < eagerBlocks.length; i++) stepBlock(eagerBlocks[i], T);
 }
 
 function idleTo(limit) {

@@ -5,7 +5,6 @@ Times are emulated: a control cycle is 20 ms of the chip's clock whatever the ho
 from __future__ import annotations
 
 import json
-import math
 import os
 import re
 import subprocess
@@ -110,7 +109,7 @@ def test_feed_hold_holds_within_two_control_cycles():
         held = s.cycle
         s.write(b"!")
         s.advance(0.5)
-        late = [c for c in servo_changes(s, held)]
+        late = servo_changes(s, held)
         assert late, "the move had not started"
         assert (max(late) - held) / HZ <= 2 * CYCLE_S + 0.001, (max(late) - held) / HZ
         assert s.status().startswith("<Hold")
