@@ -6,6 +6,7 @@ STAMP := $(VENV)/.installed
 PARAMS ?= shared_params.json
 
 PORT ?=
+TARGET ?= unix
 
 .PHONY: run test test-pico bench bench-pico bench-anchors console flash demo vboard firmware clean
 
@@ -23,8 +24,8 @@ run: $(STAMP)
 console: $(STAMP)
 	$(BIN)/python -m host console --params $(PARAMS) $(if $(PORT),--port $(PORT))
 
-vboard: $(STAMP)
-	$(BIN)/python -m host vboard --params $(PARAMS)
+vboard: $(STAMP) $(if $(filter pico,$(TARGET)),firmware)
+	$(BIN)/python -m host vboard --params $(PARAMS) --target $(TARGET)
 
 flash: $(STAMP)
 	@test -n "$(PORT)" || { echo "usage: make flash PORT=/dev/ttyACM0" >&2; exit 2; }
