@@ -146,6 +146,7 @@ def test_a_reset_keeps_calibration_tasks_and_the_pose():
         assert s.command("CAL q6 -90 520 90 2480 1.5").rstrip().endswith("ok")
         assert s.command("CAL SAVE").rstrip().endswith("ok")
         s.advance(0.3)
+        saved = re.search(r"\[TASK:here:[^\]]+\]", s.command("TASK LIST")).group()
         before = s.status()
         since = len(s.serial)
         s.write(b"\x03")
@@ -153,7 +154,11 @@ def test_a_reset_keeps_calibration_tasks_and_the_pose():
         s.write(b"import machine; machine.reset()\r")
         s.run_until(lambda: len(s.resets) == 1, 1.0, "the reset")
         s.expect(rb"Grbl 1\.1h", 3.0, since)
-        assert "[TASK:here:15.000,3.000,-25.000,10.000,40.000,-5.000]" in s.command("TASK LIST")
+        q = [float(v) for v in saved[len("[TASK:here:"):-1].split(",")]
+        # the pose as the firmware measures it: l2 from the encoder, within in_position
+        assert q[:1] + q[2:] == [15.0, -25.0, 10.0, 40.0, -5.0]
+        assert abs(q[1] - 3.0) <= PARAMS["axis"]["in_position_mm"] + 1.0 / 140.0, q
+        assert saved in s.command("TASK LIST")
         assert re.search(r"q6.*520.*2480", s.command("CAL"))
         after = s.status()
         q_before = re.search(r"Q:([^|>]+)", before).group(1)
