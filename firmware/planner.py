@@ -141,7 +141,7 @@ class Planner:
         if not d <= r * r * 4.0:           # also refuses nan and coordinates that overflow
             raise proto.ProtocolError(proto.E_TRAVEL if jog else proto.E_UNREACHABLE,
                                       "the target is %s mm from the shoulder; the arm reaches %.0f mm"
-                                      % ("%.0f" % (d ** 0.5) if d < 1e300 else "far more than 1e150", r))
+                                      % ("%.0f" % (d ** 0.5) if d < 1e30 else "far more than 1e15", r))
         line = trajectory.Line(arm, self.app.q_plan, R, p, defer=True)
         feed = (feed_mm_min or self.app.feed_mm_min) / 60.0
         self.app.job = (line, feed, jog, then)
