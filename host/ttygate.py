@@ -1,18 +1,32 @@
-"""When the MicroPython unix port may take input on its terminal: never a Ctrl-C that kills it.
+"""When the MicroPython unix port may take input on its terminal, and how a Ctrl-C reaches it.
 
-On a board, a Ctrl-C on the serial line is an interrupt while code runs and a character at the
-REPL. The unix port on a pseudo-terminal gets its Ctrl-C as SIGINT (ISIG on while code runs),
-and it has moments with ISIG on but no SIGINT handler: while it compiles what it is about to
-run, after the code ends, while it exits after SystemExit. SIGINT then has its default action
-and kills MicroPython ("exited (status -2)"); the input behind the Ctrl-C went to the dying
-process. mpremote's Ctrl-C right after `mpremote reset` landed there 12 times in 15.
+On a board, a Ctrl-C on the serial line interrupts whatever code runs and is a character at
+the REPL; bytes sent while the board resets are simply not there. The unix port on a
+pseudo-terminal differs in three ways, and the virtual board hides them:
 
-So input waits while the child is in such a moment (BUSY), and input holding a Ctrl-C is
-written while the child is stopped (SIGSTOP), after checking the handler: the SIGINT the
-terminal raises is delivered on SIGCONT to the handler seen, which cannot go away between the
-check and the signal. And after main.py is typed at the REPL, input waits until it runs, so a
-Ctrl-C cannot reach the REPL's raw-mode terminal as a plain byte for the firmware to read.
-Linux only: the child's signal dispositions come from /proc, the pty's modes from its master.
+- code started from the raw REPL's paste mode (mpremote's exec, fs cp, reset) runs with the
+  terminal still raw (no ISIG), so a Ctrl-C byte was a plain character and never
+  interrupted it: `mpremote reset` then `mpremote exec` lost its Ctrl-C that way;
+- while it compiles what it is about to run, after the code ends and while it exits after
+  SystemExit (a reset), SIGINT has its default action, so a Ctrl-C that the terminal turned
+  into SIGINT killed MicroPython ("exited (status -2)");
+- input written in those moments went to a process about to exit.
+
+So the supervisor looks at the child before writing (its SIGINT disposition and what it is
+blocked in, from /proc; its terminal modes, through the pty master):
+
+  CODE  code runs (SIGINT handler in place): bytes are written, and a Ctrl-C is sent as
+        SIGINT by the supervisor itself, with the child stopped while the handler is checked
+        (so it cannot go away in between); the input behind it waits until the interrupt
+        took effect (the code ended), however long compiling what runs delays that (the
+        KeyboardInterrupt is raised at the next bytecode; 250 ms were too few on a busy PC),
+        or INTR_WAIT s (code that caught KeyboardInterrupt and went on);
+  REPL  the REPL (or code) is blocked reading the raw-mode terminal: everything is written,
+        a Ctrl-C as the character the REPL wants;
+  BUSY  neither (compiling, ending, exiting): input waits, at most BUSY_MAX s.
+
+After main.py is typed at the REPL, input also waits until it runs, so an early Ctrl-C
+interrupts main.py instead of reaching the REPL. Linux only.
 """
 from __future__ import annotations
 
@@ -22,24 +36,44 @@ import signal
 import termios
 import time
 
-BUSY_MAX = 2.0           # s: a child in such a moment this long takes its input anyway
-CTRL_C = b"\x03"
+INTR_WAIT = 5.0          # s: input behind a Ctrl-C the code caught (it went on) goes after this
+BUSY_MAX = 2.0           # s: a child neither running code nor reading this long gets its input
+CTRL_C = 0x03
 # what MicroPython prints when its REPL reads again (friendly, continuation, raw)
 PROMPT = re.compile(rb">>> |\.\.\. |\r\n>|\x04>")
+# the read(2) system call's number, for /proc/PID/syscall
+_READ = {"x86_64": 0, "aarch64": 63, "i686": 3, "i386": 3, "armv7l": 3, "armv6l": 3}.get(os.uname().machine)
 
 REPL, CODE, BUSY, GONE = "repl", "code", "busy", "gone"
 
 
-def sigint_caught(pid: int) -> bool | None:
-    """Whether process pid has a handler for SIGINT (None: it is gone)."""
+def _status_mask(pid: int, key: bytes) -> int | None:
     try:
         with open(f"/proc/{pid}/status", "rb") as f:
             for line in f:
-                if line.startswith(b"SigCgt:"):
-                    return bool(int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1)
+                if line.startswith(key):
+                    return int(line.split()[1], 16)
     except (OSError, ValueError):
         return None
     return None
+
+
+def sigint_caught(pid: int) -> bool | None:
+    """Whether process pid has a handler for SIGINT (None: it is gone)."""
+    m = _status_mask(pid, b"SigCgt:")
+    return None if m is None else bool(m >> (signal.SIGINT - 1) & 1)
+
+
+def reading_stdin(pid: int) -> bool:
+    """Whether process pid is blocked in read() of its fd 0 (True where that cannot be told)."""
+    if _READ is None:
+        return True
+    try:
+        with open(f"/proc/{pid}/syscall", "rb") as f:
+            words = f.read().split()
+    except OSError:
+        return False
+    return len(words) > 1 and words[0] == str(_READ).encode() and int(words[1], 16) == 0
 
 
 def _lflag(fd: int) -> int | None:
@@ -47,19 +81,6 @@ def _lflag(fd: int) -> int | None:
         return termios.tcgetattr(fd)[3]
     except (termios.error, OSError):
         return None
-
-
-def _sigint_pending(pid: int) -> bool:
-    """Whether a SIGINT waits for process pid (its terminal raised one it has not taken yet)."""
-    try:
-        with open(f"/proc/{pid}/status", "rb") as f:
-            for line in f:
-                if line.startswith((b"SigPnd:", b"ShdPnd:")) and \
-                        int(line.split()[1], 16) >> (signal.SIGINT - 1) & 1:
-                    return True
-    except (OSError, ValueError):
-        pass
-    return False
 
 
 def _stopped(pid: int) -> bool:
@@ -72,11 +93,11 @@ def _stopped(pid: int) -> bool:
 
 
 class InputGate:
-    """Whether the child (pid, its pty master fd) may be given input now.
+    """What of the pending input the child (pid, its pty master fd) may have now.
 
-    gate.ready(now) -> bool; gate.write(data) writes (a Ctrl-C under a stop, see the module);
-    gate.output(data) is told what the child prints; gate.hold_until_running(now, limit)
-    after typing a command at its REPL.
+    n = gate.take(pending, now): 0 to wait, else write pending[:n] with gate.write();
+    gate.output(data) is told what the child prints; gate.hold_until_running(now) after
+    typing a command at its REPL.
     """
 
     def __init__(self, pid: int, fd: int) -> None:
@@ -84,18 +105,18 @@ class InputGate:
         self.fd = fd
         self.prompts = 0
         self._tail = b""
-        self._hold: tuple[int, float] | None = None    # (prompts then, until)
+        self._boot: tuple[int, float] | None = None    # (prompts then, until)
+        self._after_intr = 0.0                           # input waits behind a Ctrl-C until
         self._busy_since = 0.0
 
     def state(self) -> str:
         lflag = _lflag(self.fd)
-        if lflag is None:
-            return GONE
-        if not lflag & termios.ISIG:
-            return REPL
         caught = sigint_caught(self.pid)
-        if caught is None:
+        if lflag is None or caught is None:
             return GONE
+        reading = reading_stdin(self.pid)
+        if reading and not lflag & termios.ISIG:
+            return REPL               # (a fresh process reads with its handler still set)
         return CODE if caught else BUSY
 
     def output(self, data: bytes) -> None:
@@ -104,53 +125,61 @@ class InputGate:
         self._tail = scan[-3:]
 
     def hold_until_running(self, now: float, limit: float = 5.0) -> None:
-        """Input waits until the code just typed runs (its SIGINT handler in place), or the
-        REPL prompts again (it ended), or limit s pass."""
-        self._hold = (self.prompts, now + limit)
+        """Input waits until the code just typed runs, or the REPL prompts again (it ended
+        at once), or limit s pass."""
+        self._boot = (self.prompts, now + limit)
 
-    def ready(self, now: float) -> bool:
+    def take(self, pending: bytes | bytearray, now: float) -> int:
+        if not pending:
+            return 0
         st = self.state()
-        if self._hold is not None:
-            prompts, until = self._hold
-            if st == REPL and self.prompts == prompts and now < until:
-                return False
-            self._hold = None
+        if self._boot is not None:
+            prompts, until = self._boot
+            if st != CODE and self.prompts == prompts and now < until:
+                return 0
+            self._boot = None
+        if self._after_intr:
+            if st == CODE and now < self._after_intr:
+                return 0
+            self._after_intr = 0.0
         if st == BUSY:
             if not self._busy_since:
                 self._busy_since = now
-            return now - self._busy_since >= BUSY_MAX
+            if now - self._busy_since < BUSY_MAX:
+                return 0
+            st = REPL                       # it has been so too long: as it comes
         self._busy_since = 0.0
-        return st != GONE
+        if st == GONE:
+            return 0
+        if st == CODE:
+            i = pending.find(CTRL_C)
+            return len(pending) if i < 0 else (i or 1)
+        return len(pending)
 
-    def write(self, data: bytes) -> int:
-        """Write data; the bytes written (the fd is non-blocking). A child BUSY for BUSY_MAX
-        (code that turned Ctrl-C off with micropython.kbd_intr(-1)) gets it as it comes."""
-        if CTRL_C in data and not self._busy_since and self.state() != REPL:
-            return self._write_interrupt(data)
+    def write(self, data: bytes, now: float | None = None) -> int:
+        """Write what take() allowed; the bytes taken (the fd is non-blocking). A lone Ctrl-C
+        for running code is sent as SIGINT (see the module)."""
+        if data[:1] == bytes([CTRL_C]) and len(data) == 1 and self.state() == CODE:
+            if self._interrupt():
+                self._after_intr = (time.monotonic() if now is None else now) + INTR_WAIT
+                return 1
+            return 0
         return os.write(self.fd, data)
 
-    def _write_interrupt(self, data: bytes) -> int:
-        """Write data holding a Ctrl-C with the child stopped, if its SIGINT handler is in
-        place (else nothing: 0, it waits); see the module."""
+    def _interrupt(self) -> bool:
+        """SIGINT to the child if its handler is in place, checked with the child stopped."""
         try:
             os.kill(self.pid, signal.SIGSTOP)
         except ProcessLookupError:
-            return 0
+            return False
         try:
             end = time.monotonic() + 0.5
             while not _stopped(self.pid) and time.monotonic() < end:
                 time.sleep(0.0002)
-            lflag = _lflag(self.fd)
-            if lflag is not None and lflag & termios.ISIG and not sigint_caught(self.pid):
-                return 0
-            n = os.write(self.fd, data)
-            if lflag is not None and lflag & termios.ISIG and CTRL_C in data[:n]:
-                # the pty hands input to its line discipline from a kernel worker: resume
-                # the child only once that has raised the SIGINT
-                end = time.monotonic() + 0.2
-                while not _sigint_pending(self.pid) and time.monotonic() < end:
-                    time.sleep(0.0002)
-            return n
+            if not sigint_caught(self.pid):
+                return False
+            os.kill(self.pid, signal.SIGINT)
+            return True
         finally:
             try:
                 os.kill(self.pid, signal.SIGCONT)

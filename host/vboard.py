@@ -221,7 +221,7 @@ class VirtualBoard:
         self._boot: bytes | None = None   # keys to type at the first prompt (output hidden)
         self._boot_echo = False
         self._gate: InputGate | None = None   # when the child may take input (host/ttygate.py)
-        self._allow = False          # it may take input now
+        self._allow = 0              # bytes of _in it may take now
         self._boot_buf = b""
         self._last_cr = False        # the last byte sent to the user was \r (LF -> CRLF state)
         self._restart_at: float | None = None
@@ -492,8 +492,9 @@ class VirtualBoard:
             self._user_state()
             poll = select.poll()
             poll.register(self._wake_r, select.POLLIN)
-            self._allow = bool(self._in and self._boot is None and self._gate is not None
-                               and self._gate.ready(now))
+            self._allow = 0
+            if self._in and self._boot is None and self._gate is not None:
+                self._allow = self._gate.take(self._in, now)
             if self.child_fd >= 0:
                 ev = select.POLLIN | (select.POLLOUT if self._allow else 0)
                 poll.register(self.child_fd, ev)
@@ -539,7 +540,7 @@ class VirtualBoard:
                 self._from_child(data)
         if ev & select.POLLOUT and self._allow and self.child_fd >= 0:
             try:
-                n = self._gate.write(bytes(self._in[:IN_MAX]))
+                n = self._gate.write(bytes(self._in[:min(self._allow, IN_MAX)]))
                 del self._in[:n]
                 self._fed = True
             except BlockingIOError:
