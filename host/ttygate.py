@@ -10,7 +10,10 @@ pseudo-terminal differs in three ways, and the virtual board hides them:
 - while it compiles what it is about to run, after the code ends and while it exits after
   SystemExit (a reset), SIGINT has its default action, so a Ctrl-C that the terminal turned
   into SIGINT killed MicroPython ("exited (status -2)");
-- input written in those moments went to a process about to exit.
+- input written in those moments went to a process about to exit;
+- PyPI's `micropython` is CPython running the unix port in-process, and CPython's own
+  SIGINT handler, there until MicroPython puts its own in place, swallowed a Ctrl-C (the
+  virtual board starts it with SIGINT ignored, so CPython installs none).
 
 So the supervisor looks at the child before writing (its SIGINT disposition and what it is
 blocked in, from /proc; its terminal modes, through the pty master):

@@ -159,6 +159,10 @@ def _raw_mode(fd: int, isig: bool) -> None:
 def _child_setup() -> None:  # pragma: no cover - runs in the child between fork and exec
     import fcntl
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)                  # its pty is its controlling terminal
+    # PyPI's `micropython` is CPython running the unix port as an extension module: with
+    # SIGINT at SIG_DFL CPython puts its own handler there, which swallowed a Ctrl-C until
+    # MicroPython installed its own; ignored, CPython leaves it alone (host/ttygate.py)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if _libc is not None:
         _libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)     # never outlive the supervisor
 
