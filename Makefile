@@ -8,7 +8,8 @@ PARAMS ?= shared_params.json
 PORT ?=
 TARGET ?= unix
 
-.PHONY: run test test-board bench bench-board bench-anchors console flash demo vboard clean
+.PHONY: run test test-board test-pico bench bench-board bench-pico bench-anchors console flash demo \
+	vboard firmware clean
 
 include tools/boards.mk
 
@@ -26,7 +27,7 @@ run: $(STAMP)
 console: $(STAMP)
 	$(BIN)/python -m host console --params $(PARAMS) $(if $(PORT),--port $(PORT))
 
-vboard: $(STAMP) $(if $(filter qemu,$(TARGET)),$(QEMU_ELF))
+vboard: $(STAMP) $(if $(filter pico,$(TARGET)),firmware) $(if $(filter qemu,$(TARGET)),$(QEMU_ELF))
 	$(BIN)/python -m host vboard --params $(PARAMS) --target $(TARGET)
 
 flash: $(STAMP)
@@ -38,13 +39,36 @@ demo: $(STAMP)
 
 # the board builds first (their toolchain is installed as root, else named): a test that needs
 # them fails rather than skips, but a missing toolchain should say so once, up front
-test: $(STAMP) boards
+test: $(STAMP) firmware boards
 	$(BIN)/python -m pytest -q
 
 # the virtual-board tests (vboard, console, stream, tasks) against the qemu board, all of them
 test-board: $(STAMP) boards
 	ROBOTWORKS_TEST_BOARD=all $(BIN)/python -m pytest -q tests/test_board_vboard.py tests/test_board_console.py \
 		tests/test_qemu_memory.py
+
+# The Pico image (docs/board.md): MicroPython v1.28.0's rp2 port with the firmware frozen in,
+# and rp2040js (pinned in pico/package-lock.json) for the emulated Pico that runs it
+PICO_UF2 := build/robotworks-pico.uf2
+PICO_NODE := build/pico/node/.installed
+$(PICO_UF2): $(wildcard firmware/*.py) shared_params.json boards/manifest.py boards/rp2/manifest.py boards/rp2/build.sh
+	boards/rp2/build.sh $@
+
+$(PICO_NODE): pico/package.json pico/package-lock.json
+	tools/toolchain.sh node
+	mkdir -p $(dir $@)
+	cp pico/package.json pico/package-lock.json $(dir $@)
+	cd $(dir $@) && npm ci --no-audit --no-fund --loglevel=error
+	@touch $@
+
+firmware: $(PICO_UF2) $(PICO_NODE)
+
+# every Pico test (make test runs the smoke set, tests/test_pico.py)
+test-pico: $(STAMP) firmware
+	$(BIN)/python -m pytest -q -m "pico_full or not pico_full" tests/test_pico.py tests/test_pico_full.py
+
+bench-pico: $(STAMP) firmware
+	$(BIN)/python -m host.bench_pico
 
 bench: $(STAMP)
 	$(BIN)/python -m host.bench $(if $(PORT),--port $(PORT))

@@ -13,9 +13,10 @@
 #   idle, jog, queued16   after a move; the most during a continuous jog; 16 G-code blocks queued
 import gc
 
-ORDER = ("params", "rotation", "kinematics", "rigm", "jog", "ramp", "trajectory", "motion",
-         "statics", "persist", "servo", "tasks", "protocol", "axis", "board", "commands",
-         "gcode", "app", "main")
+ORDER = ("compat", "rotation", "rigm", "jog", "igm", "kinematics", "ramp", "motion", "protocol",
+         "params", "persist", "servo", "statics", "commands", "homing", "trajectory", "planner",
+         "pose", "executor", "receiver", "status", "tasks", "app", "axis", "board", "gcode",
+         "main")   # every firmware module, each after those it imports (tests/test_qemu_memory.py)
 
 
 def live():
@@ -44,7 +45,7 @@ def measure(chip="rp2", breakdown=False):
         import gcode as _gcode
         import params as _params
         import servo as _servo
-        p = _params.load("shared_params.json")
+        p = _params.check_firmware(_params.load("shared_params.json"), _board.detect())
         mark("part:params")
         b = _board.Board(p)
         mark("part:board")

@@ -2,8 +2,8 @@
 #
 # For the scripts that run on the qemu board (board_memory.py, board_soak.py, fw_app.py's line
 # cycle): the plant (sim/plant.py, frozen into the qemu build) is built first, as
-# sim/vboard_boot.py does, then main.boot() reads the flash and makes the App; its clock is
-# the rig's (main.ticks_ms/ticks_us), so a cycle is exactly 20 ms of plant time.
+# sim/vboard_boot.py does, then main.boot() reads the flash and makes the App; its clocks are
+# the rig's (now_ms, clock_us), so a cycle is exactly 20 ms of plant time.
 #
 #   r = BoardRig("rp2")        # a Pico's pins (PIO encoder); "esp32": PCNT
 #   r.send("MOVEJ 0 0 0 0 30 0"); r.run_until_idle()
@@ -16,6 +16,10 @@ import plant as _plant
 AXIS_PERIODS = 10          # 500 Hz axis loop in a 50 Hz control cycle (shared_params control)
 AXIS_DT = 0.002
 CYCLE_DT = 0.02
+
+
+def _ticks_diff(a, b):
+    return a - b
 
 
 def live():
@@ -42,9 +46,8 @@ class BoardRig:
 
     def boot(self):
         import main
-        main.ticks_ms = self.ticks_ms
-        main.ticks_us = self.ticks_us
-        self.app, self.board = main.boot(self.path, self.write)
+        self.app, self.board = main.boot(self.path, self.write, now_ms=self.ticks_ms,
+                                         clock_us=(self.ticks_us, _ticks_diff))
         self.app.banner()
 
     def ticks_ms(self):

@@ -220,6 +220,9 @@ def check_servo_cal(c, where):
     """Cross-check one servo_calibration entry (also used when calibration changes at run time)."""
     if c["angle_a_deg"] == c["angle_b_deg"]:
         raise ParamsError("%s: angle_a_deg and angle_b_deg must differ" % where)
+    for k in ("angle_a_deg", "angle_b_deg"):
+        if not -180.0 <= c[k] <= 180.0:
+            raise ParamsError("%s.%s: must lie in [-180, 180], got %r" % (where, k, c[k]))
     if c["pulse_a_us"] == c["pulse_b_us"]:
         raise ParamsError("%s: pulse_a_us and pulse_b_us must differ" % where)
     if not c["min_pulse_us"] < c["max_pulse_us"]:
@@ -333,6 +336,21 @@ def _hardware_checks(p):
             _board_checks(name, p["boards"][name], p)
 
 
+def check_firmware(p, board=None):
+    """Raise ParamsError unless the validated params p have what the firmware needs to drive
+    the arm on board ('rp2', 'esp32'; None: some board): the kinematics alone (all a host tool
+    needs) leave the servo calibration, the l2 axis and the boards' pin maps optional."""
+    for k in ("servo_calibration", "axis", "boards"):
+        if k not in p:
+            raise ParamsError("%s: missing (the firmware needs it to drive the arm)" % k)
+    if board is None and not p["boards"]:
+        raise ParamsError("boards: no pin map for any board")
+    if board is not None and board not in p["boards"]:
+        raise ParamsError("boards.%s: missing: no pin map for this board (the file has %s)"
+                          % (board, ", ".join(sorted(p["boards"])) or "none"))
+    return p
+
+
 def validate(p):
     """Raise ParamsError for the first problem in the decoded parameter dict p; return p."""
     if not isinstance(p, dict):
@@ -355,10 +373,28 @@ def loads(text, source="params"):
 
 
 def load(path="shared_params.json"):
-    """Read, decode and validate a parameter file. Raises ParamsError; never returns bad params."""
+    """Read, decode and validate a parameter file. Raises ParamsError; never returns bad params.
+
+    A firmware image can carry its default (module params_default, frozen into the Pico's
+    .uf2 from shared_params.json): it is used only when the flash has no shared_params.json.
+    A file that is there but bad is refused, never replaced by the default."""
     try:
         with open(path) as f:
             text = f.read()
     except (OSError, ValueError) as e:   # ValueError: CPython's UnicodeDecodeError
-        raise ParamsError("%s: cannot read (%s)" % (path, e))
+        text = frozen_default(path, e)
+        if text is None:
+            raise ParamsError("%s: cannot read (%s)" % (path, e))
+        path += " (frozen default)"
     return loads(text, path)
+
+
+def frozen_default(path, error):
+    """The image's frozen shared_params.json text when `path` is that file and is missing."""
+    if path != "shared_params.json" or not isinstance(error, OSError) or error.args[0] != 2:
+        return None                      # only ENOENT: no file there at all
+    try:
+        import params_default
+    except ImportError:
+        return None
+    return params_default.TEXT

@@ -1,17 +1,22 @@
-# protocol.py - the serial protocol's pieces: line framing, realtime bytes, the error table.
+# protocol.py - the serial protocol's pieces: line framing, realtime bytes, states, the error table.
 #
 # GRBL conventions (docs/protocol.md): a line ends with \n, \r or \r\n and is at most
 # LINE_MAX bytes of printable ASCII; every line gets zero or more "[...]" data lines and then
 # exactly one "ok" or "error:N <text>". Realtime bytes are picked out of the stream at once,
 # even mid-line, and never buffered. This module holds no state of the arm: app.py does.
-try:
-    from micropython import const
-except ImportError:  # CPython
-    def const(x):
-        return x
+from compat import const
 
 LINE_MAX = const(127)      # bytes of a line, not counting its terminator
 RX_BUFFER = const(128)     # what a character-counting sender may have in flight (GRBL: 128)
+
+# the machine states, as the status report names them (Hold is sent as Hold:0 / Hold:1)
+IDLE = "Idle"
+RUN = "Run"
+JOG = "Jog"
+HOLD = "Hold"
+ALARM = "Alarm"
+HOMING = "Home"
+CHECK = "Check"
 
 # realtime bytes
 RT_STATUS = const(0x3F)    # '?'
@@ -119,6 +124,7 @@ A_ESTOP = const(10)
 A_STALL = const(11)          # prismatic axis stalled
 A_PARAMS = const(12)         # bad parameter file: outputs stay off
 A_WATCHDOG = const(13)
+A_INTERNAL = const(14)       # a firmware bug in one command or one cycle: the arm holds
 
 ALARMS = {
     A_HARD_LIMIT: "end stop hit",
@@ -129,6 +135,7 @@ ALARMS = {
     A_STALL: "axis stall",
     A_PARAMS: "bad parameters",
     A_WATCHDOG: "watchdog reset",
+    A_INTERNAL: "internal error",
 }
 
 

@@ -5,6 +5,7 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
 import sys
 import time
@@ -51,6 +52,29 @@ def finite(text: str) -> float:
     return v
 
 
+def bounded(lo: float, hi: float, unit: str = "") -> Callable[[str], float]:
+    """argparse type factory: a finite float in [lo, hi] (a number past what the arm can take
+    is refused here, before it overflows the maths).
+
+    >>> bounded(0, 1000, "kg")("0.2")
+    0.2
+    """
+    def parse(text: str) -> float:
+        v = finite(text)
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text!r} is outside [{lo:g}, {hi:g}]{' ' + unit if unit else ''}")
+        return v
+    parse.__name__ = "number"      # argparse names the type in its messages
+    return parse
+
+
+MAX_JOINT = 1e6      # deg or mm: far past any joint's travel, short of overflowing a product
+
+# argparse type of a joint value (deg, l2 mm): one outside the limits is still drawn or
+# computed (with a note), one of 1e308 would overflow the Jacobian's determinant
+joint_value = bounded(-MAX_JOINT, MAX_JOINT)
+
+
 def positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -91,6 +115,28 @@ def numbers(values: Sequence[Any], count: int, what: str) -> list[float]:
             raise UsageError(f"{what}: item {i + 1} ({v!r}) is not a finite number")
         out.append(float(v))
     return out
+
+
+def output_path(path: str | Path) -> Path:
+    """The file a command will write, checked before any work: UsageError when it cannot be
+    written (a directory, no such folder, no permission)."""
+    out = Path(path)
+    if out.is_dir():
+        raise UsageError(f"cannot write {out}: it is a directory")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"cannot write {out}: no directory {parent}")
+    if not os.access(parent, os.W_OK) or (out.exists() and not os.access(out, os.W_OK)):
+        raise UsageError(f"cannot write {out}: permission denied")
+    return out
+
+
+def save(write: Callable[[], Any], out: Path) -> None:
+    """Run write() (which writes out); an OSError becomes a UsageError naming out."""
+    try:
+        write()
+    except OSError as e:
+        raise UsageError(f"cannot write {out}: {e.strerror or e}") from None
 
 
 def common_options() -> argparse.ArgumentParser:
@@ -142,11 +188,14 @@ def board_port(args: argparse.Namespace, who: str) -> Iterator[tuple[str, bool]]
         vb.stop()
 
 
-def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], None] | None = None):
+def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], None] | None = None,
+              restart: bool = True):
     """An open host.console.Link on port, past the board's banner: a virtual board's is
-    waited for (it may still be booting), and the banner's [MSG:...] lines are drained.
-    UsageError when the port cannot be opened."""
-    from host.console import Link
+    waited for (it may still be booting), and the banner's [MSG:...] lines are drained. A board
+    found at its MicroPython REPL (main.py stopped, as mpremote leaves it) is soft-reset so the
+    firmware runs, when restart (else link.at_repl tells). UsageError when the port cannot be
+    opened or the firmware does not come back."""
+    from host.console import AT_REPL, Link
     link = Link(port, baud, on_event=on_event)
     try:
         link.open(timeout=10.0 if virtual else 2.0)
@@ -156,5 +205,11 @@ def open_link(port: str, baud: int, virtual: bool, on_event: Callable[[str], Non
         link.wait_banner(15.0)
     time.sleep(0.3)
     link.drain()
+    if link.probe() == "repl" and restart:
+        link.on_event("restarting the firmware with a soft reset")
+        if not link.restart_firmware():
+            link.close()
+            raise UsageError(AT_REPL + ", and a soft reset did not start it (no banner in 15 s)")
+        time.sleep(0.3)
+        link.drain()
     return link
-

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
 from host.vboard import (FIRMWARE, PARAMS, SIM, VBoardError, VirtualBoard, _libc, _raw_mode,
-                         PR_SET_PDEATHSIG, firmware_files)
+                         PR_SET_PDEATHSIG, check_params, firmware_files)
 
 ROOT = Path(__file__).resolve().parent.parent
 BUILD = ROOT / "build"
@@ -296,6 +296,26 @@ def run_script(source: str, image: Path | None = None, extra: Sequence[Path] = (
 
 
 # ---------------------------------------------------------------------------- the board
+class _Wire:
+    """What VirtualBoard's relay asks of its input gate (host/ttygate.py), for a board that
+    takes every byte as it comes: the UART (Ctrl-C included) and QEMU's flow control."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+
+    def take(self, pending: bytes | bytearray, now: float) -> int:
+        return len(pending)
+
+    def write(self, data: bytes, now: float | None = None) -> int:
+        return os.write(self.fd, data)
+
+    def output(self, data: bytes) -> None:
+        pass
+
+    def hold_until_running(self, now: float, limit: float = 5.0) -> None:
+        pass
+
+
 class QemuBoard(VirtualBoard):
     """The virtual board's supervisor with the qemu board behind the port.
 
@@ -332,8 +352,7 @@ class QemuBoard(VirtualBoard):
             if files:
                 fill_image(self.image, [(p, p.relative_to(self.flash).as_posix()) for p in files], self.elf)
             elif not self.blank:
-                if not self.params.is_file():
-                    raise VBoardError(f"parameter file {self.params} not found")
+                check_params(self.params, self.chip)
                 shutil.copyfile(firmware_image(self.firmware, self.params, self.elf), self.image)
         except QemuError as e:
             raise VBoardError(f"cannot make the flash: {e}") from None
@@ -365,12 +384,12 @@ class QemuBoard(VirtualBoard):
             os.close(slave)
         os.set_blocking(master, False)
         self.child_fd = master
+        self._gate = _Wire(master)
         self._started = time.monotonic()
         self._fed = False
         self._raw = False
         self._boot = None
         self._boot_echo = False
-        self._hold_until = 0.0
         self._boot_buf = b""
         self._tail = b""
         log.info("QEMU started (pid %d)", self.child.pid)

@@ -25,7 +25,7 @@ import test_vboard
 from conftest import ROOT
 from test_flash import run_flash, standin_firmware
 from test_vboard import board  # noqa: F401  (the stand-in firmware's board, for the tests below)
-from test_vboard import Term, _children, _wait_gone, boot_number, mpremote
+from test_vboard import Term, _children, _wait_gone, boot_number, mpremote, standin_flash
 
 from host import vboard_qemu as vq
 from host.vboard import VBoardProcess, parse_size
@@ -39,7 +39,8 @@ SMOKE = {"test_pyserial_talks_to_the_firmware", "test_ctrl_c_reaches_the_repl_an
          "test_mpremote_mount_lends_the_pc_folder"}
 BOARD_TESTS = {
     test_vboard: ("test_port_is_the_first_line_at_once", "test_pyserial_talks_to_the_firmware",
-                  "test_mpremote_right_after_a_reset", "test_heap_option_caps_the_firmware",
+                  "test_heap_option_caps_the_firmware", "test_boot_messages_wait_for_the_first_client",
+                  "test_bad_params_on_the_flash_say_alarm_12_to_the_first_client",
                   "test_sigkill_of_the_supervisor_kills_micropython_and_the_next_board_sweeps"),
     test_flash: ("test_port_users_sees_a_plain_open", "test_a_firmware_that_fails_at_boot_is_reported",
                  "test_flash_the_real_firmware"),
@@ -137,10 +138,25 @@ def test_blank_board_has_an_empty_flash_and_a_repl():
 
 
 @smoke
+def test_mpremote_right_after_a_reset(tmp_path):
+    """Its Ctrl-C comes while the board resets (or just before): it must interrupt the old
+    firmware or the new one, and the exec run (on the qemu board the reset is the board's own,
+    SYSRESETREQ, and its UART takes every byte)."""
+    log = tmp_path / "vboard.log"
+    with open(log, "w") as err, VBoardProcess(flash=standin_flash(tmp_path / "flash"),
+                                              stderr=err, verbose=True) as vb:
+        for _ in range(10):
+            mpremote(vb.port, "reset")
+            assert mpremote(vb.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+    assert log.read_text().count("QEMU started") == 1, log.read_text()   # no QEMU restart
+
+
+@smoke
 def test_default_flash_holds_the_firmware():
     with VBoardProcess() as vb:
-        with Term(vb.port) as t:
-            assert t.ask(pattern=rb"<[^>\r\n]*>", timeout=20).startswith("<")
+        with Term(vb.port) as t:          # the firmware's own report, not the stand-in's
+            t.ask(pattern=rb"<Idle\|MPos:0\.000,118\.000,48\.000,[^>\r\n]*\|Q:0\.000,[^>\r\n]*>",
+                  timeout=20)
         names = flash_names(vb.port)
     for f in ROOT.joinpath("firmware").glob("*.py"):     # as `flash` leaves a board: .mpy
         assert (f.name if f.name in ("main.py", "boot.py") else f.stem + ".mpy") in names

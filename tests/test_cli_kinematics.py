@@ -8,6 +8,7 @@ import sys
 
 import pytest
 from conftest import ROOT
+from fwtest import report_params as report_limits
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -27,10 +28,7 @@ def run(capsys, *argv: str) -> tuple[int, str, str]:
 
 @pytest.fixture()
 def report_params(tmp_path, params_dict):
-    p = json.loads(json.dumps(params_dict))
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            j["min"], j["max"] = -180.0, 180.0
+    p = report_limits(params_dict)
     f = tmp_path / "report_limits.json"
     f.write_text(json.dumps(p))
     return str(f)
@@ -165,3 +163,12 @@ def test_python_m_host_and_console_script(tmp_path):
     r = subprocess.run([str(script), "jac", "--json", "0", "0", "0", "0", "90", "0"], cwd=tmp_path,
                        capture_output=True, text=True)
     assert r.returncode == 0 and math.isclose(json.loads(r.stdout)["det"], 64 * 64)
+
+
+def test_demo_json(capsys):
+    import json
+    from host.cli import main
+    assert main(["demo", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["home"]["p"] == [0.0, 118.0, 48.0] and res["ik"]["reachable"]
+    assert [20.0, 10.0, 15.0, -30.0, 45.0, 60.0] in [[round(v, 3) for v in s] for s in res["ik"]["solutions"]]

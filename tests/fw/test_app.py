@@ -244,8 +244,8 @@ def test_hold_stops_a_continuous_jog_within_two_cycles():
 
 def test_feed_override_scales_a_line_once():
     # a 20 mm LINE at the default 1200 mm/min takes 1.1 s; with the override at 50 % it
-    # moves at 10 mm/s (the override used to be applied when the line was queued and again
-    # as it played), and its ramps keep the configured acceleration
+    # moves at 10 mm/s (the override applies once, as it plays), and its ramps keep the
+    # configured acceleration
     r = Rig("override")
     r.cmd("MOVEJ 0 0 0 0 30 0")
     r.wait_idle(10)
@@ -392,4 +392,223 @@ def test_pulse_calibration_aid():
     assert r.cmd("PULSE q3 5000")[-1].startswith("error:59")
     assert r.cmd("PULSE l2 1500")[-1].startswith("error:59")
     assert r.cmd("ENABLE") == ["ok"] and r.app.servos["q3"].enabled
+    r.close()
+
+
+def _at_30(name):
+    r = Rig(name)
+    r.cmd("MOVEJ 0 0 0 0 30 0")
+    r.wait_idle(10)
+    r.take()
+    return r
+
+
+def test_a_jog_beyond_the_travel_is_refused_as_a_grbl_jog_is():
+    r = _at_30("jog_travel")
+    q = r.app.q_cmd
+    for line in ("JOG X 1e308", "JOG J1 1e308", "JOG X 1e300", "JOG J2 30", "JOG Z 100", "JOG RX 200",
+                 "$J=G91 X1000000 F100"):
+        out = r.cmd(line)
+        assert len(out) == 1 and out[0].startswith("error:15 "), (line, out)
+        r.cycles(5)
+        assert r.app.q_cmd == q and r.app.queue == [] and r.app.motion is None, line
+        assert r.status()["state"] == "Idle"
+    assert r.cmd("JOG X 1") == ["ok"]            # a jog inside the travel still goes
+    r.wait_idle(5)
+    close(r.app.arm.fk(r.app.q_cmd)[1][0] - r.app.arm.fk(q)[1][0], 1.0, 0.02, "dx")
+    r.close()
+
+
+def _boom(*args):
+    raise ZeroDivisionError("injected")
+
+
+def test_an_exception_in_a_cycle_holds_the_arm_and_raises_an_alarm():
+    r = _at_30("fault_cycle")
+    assert r.cmd("MOVEJ 80 0 0 0 30 0") == ["ok"]
+    r.cycles(3)
+    r.app.motion.next = _boom                     # a bug in the playing motion
+    r.cycles(1)
+    out = r.take()
+    assert "ALARM:14" in out, out
+    assert [s for s in out if s.startswith("[MSG:internal error: ZeroDivisionError: injected")], out
+    q = r.app.q_cmd
+    r.cycles(20)                                  # held where it was, no alarm every cycle
+    assert r.app.q_cmd == q and r.app.motion is None and r.take() == []
+    st = r.status()
+    assert st["state"] == "Alarm" and st["A"] == [14.0], st
+    assert r.cmd("MOVEJ 0 0 0 0 30 0")[-1].startswith("error:9 ")
+    assert r.cmd("$X")[-1] == "ok"
+    assert r.cmd("MOVEJ 0 0 0 0 30 0") == ["ok"]
+    r.wait_idle(10)
+    close(r.status()["Q"], [0, 0, 0, 0, 30, 0], 0.05, "Q")
+    r.close()
+
+
+def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
+    r = _at_30("fault_cmd")
+    r.app.arm.fk = _boom
+    out = r.cmd("FK 0 0 0 0 0 0")
+    assert out[0].startswith("error:61 internal error: ZeroDivisionError"), out
+    assert out[1:] == ["ALARM:14", "[MSG:internal error: ZeroDivisionError: injected]"], out
+    del r.app.arm.fk
+    assert r.status()["state"] == "Alarm"
+    r.close()
+
+
+def test_an_exception_in_the_axis_loop_holds_the_arm_too():
+    r = _at_30("fault_axis")
+    r.app.axis.update = _boom
+    r.run(0.1)
+    assert r.app.state == "Alarm" and r.app.alarm == 14
+    assert r.take().count("ALARM:14") == 1
+    r.close()
+
+
+def _interrupt(*args):
+    raise KeyboardInterrupt
+
+
+def test_keyboard_interrupt_goes_through_the_loop():
+    r = _at_30("fault_kbd")
+    r.cmd("MOVEJ 40 0 0 0 30 0")
+    r.cycles(2)
+    r.app.motion.next = _interrupt
+    try:
+        r.cycles(1)
+    except KeyboardInterrupt:
+        pass
+    else:
+        raise AssertionError("KeyboardInterrupt was caught")
+    r.close()
+
+
+def _jogv_into_the_q3_limit(r):
+    r.cmd("MOVEJ 0 0 80 0 30 0")
+    r.wait_idle(10)
+    r.cmd("JOGV J3 30")
+    for _ in range(40):
+        r.cycles(1)
+        if r.app.motion is None:
+            break
+    assert "Lim:q3" in r.app.status(), r.app.status()
+
+
+def test_lim_in_the_status_goes_when_the_arm_moves_on_and_after_a_reset():
+    r = Rig("lim")
+    _jogv_into_the_q3_limit(r)
+    assert r.cmd("MOVEJ 0 0 70 0 30 0") == ["ok"]     # away from the limit
+    r.cycles(2)
+    assert "Lim:" not in r.app.status(), r.app.status()
+    r.wait_idle(5)
+    assert "Lim:" not in r.app.status(), r.app.status()
+    _jogv_into_the_q3_limit(r)
+    r.send(b"\x18")
+    assert "Lim:" not in r.app.status(), r.app.status()
+    r.close()
+
+
+def test_the_rig_flash_is_a_temporary_folder_that_cleanup_removes():
+    import os
+
+    import rig
+    r = Rig("tmp_flash")
+    assert r.folder.startswith((os.getenv("TMPDIR") or "/tmp").rstrip("/") + "/"), r.folder
+    r.cmd("TASK SAVE a")
+    assert "tasks.json" in r.fs.listdir()
+    top = rig.root()
+    rig.cleanup()                                 # what run.py does after every test
+    for path in (r.folder, top):
+        try:
+            os.stat(path)
+            raise AssertionError(path + " is still there")
+        except OSError:
+            pass
+    r2 = Rig("tmp_flash")                         # a new temporary folder for the next rig
+    assert r2.cmd("FK 0 0 0 0 0 0")[-1] == "ok"
+    r2.close()
+
+
+def test_a_broken_gcode_module_is_reported_at_boot_not_hidden():
+    import sys
+
+    import rig
+    folder = rig.folder_of("gcode_broken_src")
+    rig.wipe(folder)
+    import os
+    os.mkdir(folder)
+    with open(folder + "/gcode.py", "w") as f:
+        f.write("import no_such_module_in_this_build\n")     # gcode.py is there, its import fails
+    saved = sys.modules.pop("gcode", None)
+    sys.path.insert(0, folder)
+    try:
+        r = Rig("gcode_broken")
+    finally:
+        sys.path.remove(folder)
+        sys.modules.pop("gcode", None)
+        if saved is not None:
+            sys.modules["gcode"] = saved
+        rig.wipe(folder)
+    out = r.take()
+    msg = [s for s in out if s.startswith("[MSG:G-code off: ")]     # ImportError (CPython: a subclass)
+    assert msg and "no_such_module_in_this_build" in msg[0], out
+    assert r.app.gcode is None
+    assert r.cmd("G0 X0")[-1].startswith("error:20 ")
+    r.close()
+
+
+def _cycles_to_plan(clock_us):
+    r = Rig("plan_clock", clock_us=clock_us)
+    r.cmd("MOVEJ 0 0 0 0 30 0")
+    r.wait_idle(10)
+    x, y, z = r.app.arm.fk(r.app.q_cmd)[1]
+    r.take()
+    r.send("LINE %.3f %.3f %.3f\n" % (x + 20.0, y, z))
+    n = 0
+    while not r.out and n < 100:
+        r.cycles(1)
+        n += 1
+    assert r.take() == ["ok"]
+    r.close()
+    return n
+
+
+def test_line_planning_keeps_to_its_time_budget_per_cycle():
+    # a clock that runs 3 ms per reading: two checks fit the 5 ms budget of a cycle, so the
+    # 20 mm line (20 points to check, then its verdict) takes 11 cycles, not the 3 that
+    # PLAN_POINTS = 8 checks per cycle give
+    t = [0]
+
+    def slow_us():
+        t[0] += 3000
+        return t[0]
+
+    fast = _cycles_to_plan(None)
+    slow = _cycles_to_plan((slow_us, lambda a, b: a - b))
+    assert fast == 3 and slow == 11, (fast, slow)
+
+
+def test_soft_reset_drops_the_partial_line():
+    r = _at_30("reset_partial")
+    q = r.app.q_cmd
+    r.send(b"MOVEJ 40 0 0 0 30 0")                # no end of line yet
+    r.send(b"\x18")
+    r.take()
+    r.send(b"\n")                                 # ends an empty line: the MOVEJ is gone
+    assert r.take() == ["ok"]
+    r.send(b"FK 0 0 0\x18 0 0 0\n")               # what came before 0x18 is no part of the line
+    out = r.take()
+    assert out[-1].startswith("error:") and not [s for s in out if s.startswith("[FK:")], out
+    r.cycles(20)
+    assert r.app.q_cmd == q and r.app.queue == [] and r.app.motion is None
+    r.close()
+
+
+def test_a_calibration_with_an_absurd_angle_is_refused():
+    r = Rig("cal_range")
+    old = dict(r.app.servos["q3"].cal)
+    for line in ("CAL q3 -1e38 600 90 2400", "CAL q3 -90 600 200 2400", "CAL q3 -90 600 90 2400 100"):
+        assert r.cmd(line)[-1].startswith("error:59 "), line
+        assert r.app.servos["q3"].cal == old
+    assert r.cmd("CAL q3 -90 600 90 2400") == ["ok"]
     r.close()
