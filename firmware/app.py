@@ -78,6 +78,8 @@ class App:
         self.jog_accel_deg_s2 = float(c.get("jog_accel_deg_s2", 720.0))
         self.line_accel_mm_s2 = float(c.get("line_accel_mm_s2", 200.0))  # lines' speed profile
         self.junction_mm = float(c.get("junction_deviation_mm", 0.01))   # GRBL's $11
+        # the ready pose HOME ends in, away from every singularity (rad, mm)
+        self.ready_q = arm.to_internal(params.get("ready_deg", (0.0,) * 6))
         # state
         self.state = proto.IDLE
         self.alarm = 0
@@ -257,9 +259,18 @@ class App:
 
     def soft_reset(self):
         """0x18: stop, clear queues and the pending input (the partial line too), keep
-        calibration and the estimated position."""
+        calibration and the estimated position. During motion GRBL raises ALARM:3 (its
+        steppers may have lost steps); here the arm stops where it is and no alarm follows:
+        the servos hold the angles they are sent and the l2 encoder keeps counting, so
+        nothing is lost (a homing cut short keeps l2's last zero). A message says so."""
+        st = self.state
+        moving = not self.idle() or st == proto.RUN or st == proto.JOG or st == proto.HOMING
         self.receiver.reset()
         self.stop_here(None)           # a line still planning is voided, as GRBL's are
+        if st == proto.HOMING and self.axis is not None and self.axis.state != "fault":
+            self.axis.set_position(self.axis.position)    # counts on from its last zero
+        if moving and st != proto.ALARM:
+            self.messages.append("Reset during motion: stopped where it was, position kept, no alarm")
         self.sing = ""
         self.lim = ""
         self.scale = 1.0

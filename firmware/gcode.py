@@ -3,15 +3,17 @@
 # Six axes: X Y Z = the tool point (mm, or inches under G20), A B C = roll pitch yaw (deg).
 # G0 is a joint-interpolated move to the Cartesian target (closed-form IGM, the solution
 # nearest to where the queue ends), G1 a straight line at feed F, G4 P a dwell in seconds.
-# Modal G90/G91, G20/G21; comments ( ) and ;, N line numbers; M0 pause, M2/M30 program end;
-# M3/M4/M5, M7/M8/M9, S and T are accepted and only tracked (no spindle, no coolant).
-# Errors use protocol.py's table (GRBL's numbers). docs/protocol.md, "GRBL senders".
+# Modal G90/G91, G20/G21, G54-G59; comments ( ) and ;, N line numbers; M0 pause, M2/M30
+# program end; M3/M4/M5, M7/M8/M9, S and T are accepted and only tracked (no spindle, no
+# coolant). Work coordinates (G10, G28, G30, G92, $#): wcs.py. Errors use protocol.py's
+# table (GRBL's numbers). docs/protocol.md, "GRBL senders".
 import commands
 import kinematics
 import motion
 import protocol as proto
 import rotation
 import planner
+import wcs as _wcs
 
 DEG = kinematics.DEG
 MM_PER_INCH = 25.4
@@ -78,17 +80,20 @@ class Block:
         self.axes = {}            # X..C -> value as written
 
 
-# G codes (times 10: G91.1 is 911) -> their modal group, or why they are refused
+# G codes (times 10: G91.1 is 911) -> their modal group, or why they are refused. The
+# group holds the code itself (G54 -> 54, G91.1 -> 91.1), the non-modal group its x10 code
+# (G4 -> 40, G53 -> 530, G28.1 -> 281)
 _NO_ARCS = "%s: no arcs or probing on this arm"
-_ONLY_G54 = "%s: only G54 (machine = work coordinates)"
 _NOT_HERE = "%s is not supported"
 _G = {0: _MOTION, 10: _MOTION, 800: _MOTION, 170: _PLANE, 180: _PLANE, 190: _PLANE, 900: _DIST, 910: _DIST,
-      911: _ARC, 940: _FEEDMODE, 200: _UNITS, 210: _UNITS, 400: _CUTTER, 490: _TLO, 540: _COORD, 610: _PATH,
-      40: _NON_MODAL, 530: _NON_MODAL,
+      911: _ARC, 940: _FEEDMODE, 200: _UNITS, 210: _UNITS, 400: _CUTTER, 490: _TLO, 610: _PATH,
+      540: _COORD, 550: _COORD, 560: _COORD, 570: _COORD, 580: _COORD, 590: _COORD,
+      40: _NON_MODAL, 530: _NON_MODAL, 100: _NON_MODAL, 280: _NON_MODAL, 281: _NON_MODAL, 300: _NON_MODAL,
+      301: _NON_MODAL, 920: _NON_MODAL, 921: _NON_MODAL,
       20: _NO_ARCS, 30: _NO_ARCS, 380: _NO_ARCS, 50: _NO_ARCS, 930: "%s inverse time feed is not supported",
-      550: _ONLY_G54, 560: _ONLY_G54, 570: _ONLY_G54, 580: _ONLY_G54, 590: _ONLY_G54,
-      100: _NOT_HERE, 280: _NOT_HERE, 300: _NOT_HERE, 920: _NOT_HERE, 430: _NOT_HERE,
-      281: "%s", 301: "%s", 921: "%s", 431: "%s", 382: "%s", 383: "%s", 384: "%s", 385: "%s"}
+      591: "%s: G54-G59 only", 592: "%s: G54-G59 only", 593: "%s: G54-G59 only",
+      430: _NOT_HERE, 431: "%s", 382: "%s", 383: "%s", 384: "%s", 385: "%s"}
+_COORD_CMDS = (100, 280, 300, 920)   # the non-modal commands that take the axis words
 # M codes -> their modal group
 _M = {0: _FLOW, 1: _FLOW, 2: _FLOW, 30: _FLOW, 3: _SPINDLE, 4: _SPINDLE, 5: _SPINDLE,
       7: _COOLANT, 8: _COOLANT, 9: _COOLANT}
@@ -100,10 +105,11 @@ def _word_g(b, letter, v):
     if grp is None:
         raise proto.ProtocolError(proto.E_NOT_INTEGER if code % 10 else proto.E_UNSUPPORTED, "G%g" % v)
     if not isinstance(grp, int):
-        raise proto.ProtocolError(proto.E_UNSUPPORTED, grp % ("G%g" % v))
+        raise proto.ProtocolError(proto.E_COORD_SYS if 591 <= code <= 593 else proto.E_UNSUPPORTED,
+                                  grp % ("G%g" % v))
     if grp in b.groups:
-        raise proto.ProtocolError(proto.E_MODAL, "G%g with G%g" % (v, b.groups[grp]))
-    b.groups[grp] = code // 10 if code != 911 else 91.1
+        raise proto.ProtocolError(proto.E_MODAL, "G%g with G%g" % (v, b.groups[grp] / (10 if grp == _NON_MODAL else 1)))
+    b.groups[grp] = code if grp == _NON_MODAL else code // 10 if code != 911 else 91.1
 
 
 def _word_m(b, letter, v):
@@ -134,11 +140,11 @@ def _word_value(b, letter, v):
     b.values[letter] = v
 
 
-# word letter -> what it does to the block; any other letter (I J K R L Q D H ...: arcs,
-# canned cycles, offsets) is refused
+# word letter -> what it does to the block; any other letter (I J K R Q D H ...: arcs,
+# canned cycles, tool offsets) is refused
 _WORDS = {"G": _word_g, "M": _word_m, "X": _word_axis, "Y": _word_axis, "Z": _word_axis, "A": _word_axis,
           "B": _word_axis, "C": _word_axis, "F": _word_value, "N": _word_value, "P": _word_value,
-          "S": _word_value, "T": _word_value}
+          "S": _word_value, "T": _word_value, "L": _word_value}
 
 
 def parse_block(text, jog=False):
@@ -151,7 +157,7 @@ def parse_block(text, jog=False):
         h(b, letter, v)
     if jog:
         for grp in b.groups:
-            if grp not in (_DIST, _UNITS) and not (grp == _NON_MODAL and b.groups[grp] == 53):
+            if grp not in (_DIST, _UNITS) and not (grp == _NON_MODAL and b.groups[grp] == 530):
                 raise proto.ProtocolError(proto.E_BAD_JOG, "only axis words, F, G20/G21, G90/G91 and G53 in a jog")
         for k in b.values:
             if k not in "FN":
@@ -160,14 +166,21 @@ def parse_block(text, jog=False):
 
 
 class Parser:
-    """The G-code modal state of one App, and the $ commands."""
+    """The G-code modal state of one App (work coordinates in wcs.Offsets), and the $ commands."""
 
     def __init__(self, app):
         self.app = app
+        R, p = app.arm.fk(app.ready_q)
+        rpy = rotation.R_to_rpy(R)
+        self.wcs = _wcs.Offsets((p[0], p[1], p[2], rpy[0] / DEG, rpy[1] / DEG, rpy[2] / DEG))
+        problem = self.wcs.load(app.fs)
+        if problem:
+            app.messages.append("wcs: " + problem)
         self.reset(app)
 
     def reset(self, app):
-        """Power-up / soft reset modes; the position from the arm's present pose."""
+        """Power-up / soft reset modes (G54, no G92); the position from the arm's present pose."""
+        self.wcs.reset()
         self.motion = 0
         self.absolute = True
         self.mm = True
@@ -200,42 +213,64 @@ class Parser:
         return self.execute(app, parse_block(block))
 
     # ------------------------------------------------------------------ G-code
-    def _target(self, b, absolute, units_mm):
+    def target(self, b, absolute, units_mm, g53, sel):
+        """The machine coordinates the block's axis words ask for: incremental from where the
+        program is, absolute in the coordinate system sel (0..5, plus G92), or in machine
+        coordinates with G53; X Y Z in inches under G20."""
         t = list(self.pos)
+        w = self.wcs.t
         for k in b.axes:
             i = _AXES.index(k)
             v = b.axes[k]
             if i < 3 and not units_mm:
                 v *= MM_PER_INCH
-            t[i] = v if absolute else t[i] + v
+            if not absolute:
+                v += t[i]
+            elif not g53:
+                v += w[6 * sel + i] + w[48 + i]
+            t[i] = v
         return t
 
     def execute(self, app, b):
         g = b.groups
-        if _NON_MODAL in g and g[_NON_MODAL] == 53 and g.get(_MOTION, self.motion) not in (0, 1):
+        nm = g.get(_NON_MODAL, 0)
+        g53 = nm == 530
+        if g53 and g.get(_MOTION, self.motion) not in (0, 1):
             raise proto.ProtocolError(proto.E_G53)
         motion_mode = g.get(_MOTION, self.motion)
         units_mm = g.get(_UNITS, 21 if self.mm else 20) == 21
-        absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g.get(_NON_MODAL) == 53
+        absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g53
+        w = self.wcs
+        sel = g.get(_COORD, 54 + w.active) - 54
+        coord = nm if nm in _COORD_CMDS else 0      # G10, G28, G30, G92 take the axis words
         feed = self.feed
         if "F" in b.values:
             f = b.values["F"] * (1.0 if units_mm else MM_PER_INCH)
             feed = f
-        dwell = g.get(_NON_MODAL) == 4
+        dwell = nm == 40
         if dwell and "P" not in b.values:
             raise proto.ProtocolError(proto.E_MISSING_VALUE, "G4 needs P (seconds)")
-        if "P" in b.values and not dwell:
-            raise proto.ProtocolError(proto.E_UNUSED_VALUE, "P without G4")
-        if b.axes and motion_mode == 80:
+        if "P" in b.values and not dwell and nm != 100:
+            raise proto.ProtocolError(proto.E_UNUSED_VALUE, "P without G4 or G10")
+        if "L" in b.values and nm != 100:
+            raise proto.ProtocolError(proto.E_UNUSED_VALUE, "L without G10")
+        if b.axes and (nm == 281 or nm == 301 or nm == 921):
+            raise proto.ProtocolError(proto.E_UNUSED_AXIS, "axis words with G%g" % (nm / 10))
+        if b.axes and coord and _MOTION in g:
+            raise proto.ProtocolError(proto.E_TWO_AXIS_COMMANDS, "G%g and G%d with axis words" % (nm / 10, g[_MOTION]))
+        if b.axes and motion_mode == 80 and not coord:
             raise proto.ProtocolError(proto.E_UNUSED_AXIS, "axis words after G80")
         if b.axes and dwell:
             raise proto.ProtocolError(proto.E_TWO_AXIS_COMMANDS, "G4 with axis words")
         target = None
-        if b.axes:
+        result = None
+        if nm == 281 or nm == 301 or nm == 921 or coord:
+            result = _wcs.command(self, app, nm, b, sel, units_mm, absolute)
+        elif b.axes:
             if motion_mode == 1 and feed <= 0.0:
                 raise proto.ProtocolError(proto.E_NO_FEED, "G1 needs F")
-            target = self._target(b, absolute, units_mm)
-            pose = _pose(target)
+            target = self.target(b, absolute, units_mm, g53, sel)
+            pose = _wcs.pose(target)
             if motion_mode == 0:
                 app.planner.joint_move(app.planner.solve(pose[0], pose[1])[0])
             else:
@@ -245,6 +280,9 @@ class Parser:
         self.mm = units_mm
         if _DIST in g:
             self.absolute = g[_DIST] == 90
+        if sel != w.active:
+            w.active = sel
+            w.sent = 0
         self.feed = feed
         if "F" in b.values:
             app.feed_mm_min = min(feed, MAX_FEED_MM_MIN)
@@ -271,9 +309,12 @@ class Parser:
             self.absolute = True
             self.spindle = 5
             self.coolant = 9
+            if w.active:
+                w.active = 0
+                w.sent = 0
         if target is not None and motion_mode == 1:
             return commands.PENDING
-        return None
+        return result
 
     # ------------------------------------------------------------------ $ commands
     def system(self, app, s):
@@ -299,21 +340,23 @@ class Parser:
             raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "a jog needs axis words")
         g = b.groups
         units_mm = g.get(_UNITS, 21 if self.mm else 20) == 21
-        absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g.get(_NON_MODAL) == 53
+        g53 = g.get(_NON_MODAL) == 530
+        absolute = g.get(_DIST, 90 if self.absolute else 91) == 90 or g53
         feed = b.values["F"] * (1.0 if units_mm else MM_PER_INCH)
         if feed <= 0.0:
             raise proto.ProtocolError(proto.E_BAD_JOG, "F must be > 0")
-        # a jog starts from where the queued motion ends
+        # a jog starts from where the queued motion ends; absolute targets are in the
+        # active work coordinates unless G53
         self.sync(app.q_plan)
-        target = self._target(b, absolute, units_mm)
-        pose = _pose(target)
+        target = self.target(b, absolute, units_mm, g53, self.wcs.active)
+        pose = _wcs.pose(target)
         app.planner.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN), jog=True)
         self.pos = target         # where the jog ends; a cancelled jog re-syncs (executor)
         return commands.PENDING
 
     def modes(self):
-        return "G%d G54 G17 %s %s G94 M%d M%d T%d F%s S%s" % (
-            self.motion, "G21" if self.mm else "G20", "G90" if self.absolute else "G91",
+        return "G%d G%d G17 %s %s G94 M%d M%d T%d F%s S%s" % (
+            self.motion, 54 + self.wcs.active, "G21" if self.mm else "G20", "G90" if self.absolute else "G91",
             self.spindle, self.coolant, self.tool, _g(self.feed if self.mm else self.feed / MM_PER_INCH),
             _g(self.speed))
 
@@ -349,10 +392,6 @@ def _g(v):
     return s or "0"
 
 
-def _pose(t):
-    return rotation.rpy_to_R(t[3] * DEG, t[4] * DEG, t[5] * DEG), (t[0], t[1], t[2])
-
-
 # ---------------------------------------------------------------------- $ commands
 def _sys_help(parser, app):
     app.write("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")
@@ -364,11 +403,7 @@ def _sys_settings(parser, app):
 
 
 def _sys_offsets(parser, app):
-    z = proto.fmt3((0.0,) * 6)
-    for name in ("G54", "G55", "G56", "G57", "G58", "G59", "G28", "G30", "G92"):
-        app.write("[%s:%s]" % (name, z))
-    app.write("[TLO:0.000]")
-    app.write("[PRB:%s:0]" % z)
+    _wcs.report(app, parser.wcs)
 
 
 def _sys_modes(parser, app):
@@ -404,6 +439,7 @@ def _sys_check(parser, app):
         if not app.idle() or app.state != proto.IDLE:
             raise proto.ProtocolError(proto.E_NOT_IDLE, "$C needs the arm idle")
         app.check_mode = True
+        parser.wcs.snap = list(parser.wcs.t)   # what the checked lines change is undone after
         app.write("[MSG:Enabled]")
 
 

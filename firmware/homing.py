@@ -1,11 +1,11 @@
-# homing.py - HOME on the app's side: the l2 axis seeks its end stop, then every joint goes to 0.
+# homing.py - HOME on the app's side: the l2 axis seeks its end stop, then the arm goes to its ready pose.
 #
 # axis.py does the seeking and zeroing; here HOME starts it (leaving an alarm), the control
 # cycle watches it (Homing is the motion that plays meanwhile), and when the carriage is
-# parked the joint move to q = 0 is queued. An axis fault while homing is ALARM:9.
+# parked the joint move to the ready pose (shared_params.json ready_deg, app.ready_q: away
+# from every singularity, so every Cartesian jog works from there) is queued. An axis
+# fault while homing is ALARM:9.
 import protocol as proto
-
-HOME_Q = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 class Homing:
@@ -16,13 +16,13 @@ class Homing:
 
 
 def start(app):
-    """HOME / $H: leave an alarm, home the l2 axis (none: the joint move to 0 at once)."""
+    """HOME / $H: leave an alarm, home the l2 axis (none: the joint move to ready at once)."""
     if app.state == proto.ALARM:
         app.unlock()
     ax = app.axis
     if ax is None:
         app.planner.boot_slow = False
-        app.planner.joint_move(HOME_Q)
+        app.planner.joint_move(app.ready_q)
         return
     if ax.state == "fault":
         ax.clear_fault()
@@ -33,7 +33,7 @@ def start(app):
 
 def step(app):
     """One control cycle while homing: a fault raises ALARM:9; once the axis has homed,
-    the joint move to q = 0 is queued from where the carriage parked."""
+    the joint move to the ready pose is queued from where the carriage parked."""
     ax = app.axis
     if ax.state == "fault":
         app.motion = None
@@ -48,4 +48,4 @@ def step(app):
         q[1] = min(max(q[1], arm.lo[1]), arm.hi[1])
         app.q_cmd = tuple(q)
         app.q_plan = app.q_cmd
-        app.planner.joint_move(HOME_Q)
+        app.planner.joint_move(app.ready_q)

@@ -16,19 +16,29 @@ DEADMAN_MS = 500           # a continuous jog brakes to a stop without a new JOG
 
 
 class JointMotion:
-    """trajectory.JointMove played in time: all joints arrive together."""
+    """trajectory.JointMove played in time: all joints arrive together. kind "jog": a $J=
+    jog that leaves a singularity (planner.singular_jog): 0x85 and ! end it where it is."""
 
-    kind = "run"
+    amount = 0.0               # not a continuous jog (no dead-man)
 
-    def __init__(self, move):
+    def __init__(self, move, kind="run"):
+        self.kind = kind
         self.move = move
         self.t = 0.0
         self.done = move.duration <= 0.0
         self.end = move.q_end
         self.status = ""
         self.leftover = 0.0
+        self.stopping = False
+
+    def stop(self, soft=False):
+        """Jog cancel: end here (the commanded pose stays where the arm is)."""
+        self.stopping = True
 
     def next(self, q, dt):
+        if self.stopping:
+            self.done = True
+            return q
         self.t += dt
         if self.t >= self.move.duration:
             self.done = True

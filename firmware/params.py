@@ -60,6 +60,7 @@ SCHEMA = {
     "links": [_LINK, None],
     "gravity_m_s2": _POS,
     "?payload_kg": _NONNEG,
+    "?ready_deg": [_NUM, 6],      # the ready pose HOME ends in (deg, l2 mm): off every singularity
     "servo_models": {"*": _SERVO_MODEL},
     "?servo_calibration": {"*": _SERVO_CAL},
     "?axis": _AXIS,
@@ -198,6 +199,11 @@ def _cross_checks(p):
         act = j.get("actuator")
         if j["type"] == "revolute" and act is not None and act not in p["servo_models"]:
             raise ParamsError("%s.actuator: %r is not in servo_models" % (where, act))
+    ready = p.get("ready_deg")
+    for i in range(6 if ready is not None else 0):
+        if not joints[i]["min"] <= ready[i] <= joints[i]["max"]:
+            raise ParamsError("ready_deg[%d]: %r is outside %s's limits [%r, %r]"
+                              % (i, ready[i], joints[i]["name"], joints[i]["min"], joints[i]["max"]))
     seen = []
     for i in range(len(p["links"])):
         n = p["links"][i]["link"]

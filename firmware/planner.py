@@ -6,8 +6,13 @@
 # reason there is none; a straight line is checked point by point before anything moves, a
 # few points per control cycle (plan_step), and its answer ('ok' or where it fails) is sent
 # when the check ends. Refusals raise protocol.ProtocolError: nothing has been queued.
+# A $J= jog whose line is refused because it starts at (or next to) a singularity moves
+# anyway, by a joint move that says what it cannot hold (singular_jog).
+from math import sqrt
+
 import motion
 import protocol as proto
+import rigm
 import trajectory
 
 QUEUE_MAX = 16             # planner blocks a sender may have queued
@@ -82,11 +87,12 @@ class Planner:
                                               % (arm.names[i], st.stall_kgfcm[i] - m[i], app.payload_kg,
                                                  st.stall_kgfcm[i]))
 
-    def solve(self, R, p):
-        """Every valid IGM solution of the pose (R, p), nearest to where the queue ends first,
-        or ProtocolError 54 (in reach, but the limits) / 53 (out of reach) with the reason."""
+    def solve(self, R, p, q_near=None):
+        """Every valid IGM solution of the pose (R, p), nearest to q_near (default: where the
+        queue ends) first, or ProtocolError 204 (in reach, but the limits) / 203 (out of
+        reach) with the reason."""
         arm = self.app.arm
-        sols = arm.ik(R, p, q_near=self.app.q_plan)
+        sols = arm.ik(R, p, q_near=self.app.q_plan if q_near is None else q_near)
         if not sols:
             why = arm.why(R, p)
             raise proto.ProtocolError(proto.E_JOINT_LIMIT if why.startswith("in reach") else proto.E_UNREACHABLE,
@@ -150,7 +156,15 @@ class Planner:
         """One control cycle's slice of the line being checked (app.job): at most PLAN_POINTS
         points and, with a clock, PLAN_BUDGET_US; at the verdict, the line's answer."""
         app = self.app
-        line = app.job[0]
+        job = app.job
+        line = job[0]
+        if line is None:
+            # a line that waits for the queued motion to end (G10, G28.1, G30.1 write the
+            # flash only then, as GRBL's do): job[1] does it and answers
+            if app.motion is None and not app.queue:
+                app.job = None
+                job[1]()
+            return
         clock = app.clock_us
         if clock is None:
             done = line.plan(PLAN_POINTS)
@@ -165,7 +179,6 @@ class Planner:
                 if diff(now(), t0) > PLAN_BUDGET_US:
                     break
         if done:
-            job = app.job
             app.job = None
             self._planned(*job)
 
@@ -183,6 +196,8 @@ class Planner:
             except proto.ProtocolError as e:
                 code = e.code
                 text = e.text
+        if code and jog and then is None and self.singular_jog(line, feed):
+            return
         if code:
             app.bad_lines += 1
             app.write(proto.error_line(proto.E_TRAVEL if jog else code, text))
@@ -200,3 +215,48 @@ class Planner:
         if app.gcode is not None and app.gcode.q_seen is None:
             app.gcode.q_seen = app.q_plan      # the G1 target stays the program position
         app.write("ok")
+
+    def singular_jog(self, line, feed):
+        """A $J= jog whose straight line was refused, from a pose inside a singularity's
+        slow zone (a factor below the jogger's slow_at: q5 within 8.6 deg of 0 at power-up
+        or in any saved pose): no straight line holding the orientation leaves it (at q = 0
+        a 1 mm step along x needs q4 and q6 to swing 90 deg), so the jog moves anyway,
+        by a joint move, and says what it does not hold. A translation puts the tool point
+        exactly on the step (position-only RIGM) and lets the orientation turn as the arm
+        does; a rotation reaches the exact pose (the IGM's nearest solution) and the tool
+        point leaves its place on the way. At most feed (mm/s; a turn at feed / MM_PER_RAD).
+        True when queued and answered; False: not possible, the caller refuses the jog."""
+        app = self.app
+        arm = app.arm
+        q0 = line.q_start
+        name, f = rigm.nearest_singularity(arm, q0)
+        if f >= app.jogger.slow_at:
+            return False
+        if line.angle_rad <= 1e-9:
+            q, status = rigm.solve(arm, None, line.p_end, q0, True)
+            if status != rigm.CONVERGED:
+                return False
+            w = rigm.rot_error(arm.fk(q)[0], line.R0)
+            what = "the orientation turned %.2f deg" % (sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * 57.29578)
+            t_min = line.length_mm / feed
+        else:
+            sols = arm.ik(line.R_end, line.p_end, q_near=q0)
+            if not sols:
+                return False
+            q = sols[0]
+            what = "the tool point left the line on the way"
+            t_min = max(line.length_mm / feed, line.angle_rad * motion.MM_PER_RAD / feed)
+        try:
+            self.check_target(q)
+        except proto.ProtocolError:
+            return False
+        s = self.speed_scale()
+        mv = trajectory.JointMove(arm, self.speeds, self.accels, q0, q, speed_scale=s)
+        if 0.0 < mv.duration < t_min:        # no faster than the feed asked
+            mv = trajectory.JointMove(arm, self.speeds, self.accels, q0, q, speed_scale=s * mv.duration / t_min)
+        self.enqueue(motion.JointMotion(mv, "jog"), q)
+        app.write("[MSG:jog from the %s singularity: a joint move; %s]" % (name, what))
+        if app.gcode is not None:
+            app.gcode.q_seen = app.q_plan
+        app.write("ok")
+        return True

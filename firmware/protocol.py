@@ -3,7 +3,9 @@
 # GRBL conventions (docs/protocol.md): a line ends with \n, \r or \r\n and is at most
 # LINE_MAX bytes of printable ASCII; every line gets zero or more "[...]" data lines and then
 # exactly one "ok" or "error:N <text>". Realtime bytes are picked out of the stream at once,
-# even mid-line, and never buffered. This module holds no state of the arm: app.py does.
+# even mid-line, and never buffered; any other byte >= 0x80 is dropped before framing, as
+# GRBL's serial driver does (a sender that writes 0x91 UTF-8 encoded sends C2 91: the C2
+# goes, the 91 acts). This module holds no state of the arm: app.py does.
 from compat import const
 
 LINE_MAX = const(127)      # bytes of a line, not counting its terminator
@@ -39,8 +41,10 @@ def is_realtime(b):
             or 0x90 <= b <= 0x9D or b == 0xA0 or b == 0xA1)
 
 
-# One error table for the native commands and for G-code (GRBL 1.1's numbers where the
-# meaning is the same; RobotWorks' own from 50). docs/protocol.md lists it.
+# One error table for the native commands and for G-code (docs/protocol.md lists it): GRBL
+# 1.1's numbers where GRBL has the error; RobotWorks' own from 200 (they were 50-61), a block
+# no sender's table holds (GRBL 1-38, grblHAL 1-84 and 253-255, FluidNC up to 179), so a
+# sender's lookup never shows another firmware's message for them.
 E_EXPECTED_LETTER = const(1)
 E_BAD_NUMBER = const(2)
 E_INVALID_STATEMENT = const(3)
@@ -60,22 +64,23 @@ E_REPEATED_WORD = const(25)
 E_NO_AXIS_WORDS = const(26)
 E_BAD_LINE_NUMBER = const(27)
 E_MISSING_VALUE = const(28)
+E_COORD_SYS = const(29)
 E_G53 = const(30)
 E_UNUSED_AXIS = const(31)
 E_BAD_TARGET = const(33)
 E_UNUSED_VALUE = const(36)
-E_UNKNOWN_COMMAND = const(50)
-E_ARG_COUNT = const(51)
-E_BAD_BYTE = const(52)
-E_UNREACHABLE = const(53)
-E_JOINT_LIMIT = const(54)
-E_SINGULAR = const(55)
-E_TORQUE = const(56)
-E_NOT_FOUND = const(57)
-E_FLASH = const(58)
-E_BAD_VALUE = const(59)
-E_BUSY = const(60)
-E_INTERNAL = const(61)
+E_UNKNOWN_COMMAND = const(200)
+E_ARG_COUNT = const(201)
+E_BAD_BYTE = const(202)
+E_UNREACHABLE = const(203)
+E_JOINT_LIMIT = const(204)
+E_SINGULAR = const(205)
+E_TORQUE = const(206)
+E_NOT_FOUND = const(207)
+E_FLASH = const(208)
+E_BAD_VALUE = const(209)
+E_BUSY = const(210)
+E_INTERNAL = const(211)
 
 ERRORS = {
     E_EXPECTED_LETTER: "expected a command letter",
@@ -97,13 +102,14 @@ ERRORS = {
     E_NO_AXIS_WORDS: "no axis words",
     E_BAD_LINE_NUMBER: "invalid line number",
     E_MISSING_VALUE: "missing a required value word",
+    E_COORD_SYS: "unsupported coordinate system",
     E_G53: "G53 only with G0 and G1",
     E_UNUSED_AXIS: "axis words with no command that uses them",
     E_BAD_TARGET: "invalid motion target",
     E_UNUSED_VALUE: "unused value words",
     E_UNKNOWN_COMMAND: "unknown command",
     E_ARG_COUNT: "wrong number of arguments",
-    E_BAD_BYTE: "non-ASCII or control byte",
+    E_BAD_BYTE: "control byte in a line",
     E_UNREACHABLE: "unreachable pose",
     E_JOINT_LIMIT: "outside a joint limit",
     E_SINGULAR: "singularity on the path",

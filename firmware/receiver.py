@@ -4,7 +4,8 @@
 # a line is pending (a LINE being checked) or the motion queue is full, and framed into
 # lines (protocol.Framer) as soon as neither is the case; each line goes to
 # app.handle_line, each line the framer refuses to app.bad_framing. Realtime bytes go to
-# app.realtime at once, mid-line too, and are never held.
+# app.realtime at once, mid-line too, and are never held; any other byte >= 0x80 is dropped
+# here, as GRBL's serial driver drops it (UTF-8 senders write 0x91 as C2 91).
 import protocol as proto
 
 RX_HOLD = 512              # bytes held while a line is pending
@@ -39,6 +40,8 @@ class Receiver:
             if proto.is_realtime(b):
                 app.realtime(b)
                 continue
+            if b >= 0x80:
+                continue             # not a realtime byte: never part of a line (GRBL)
             if self.tail >= n:
                 self.pump()          # make room: frame what is held (if nothing is pending)
             if self.tail < n:

@@ -2,7 +2,7 @@
 #
 # docs/protocol.md lists the fields. Positions are the firmware's estimate (servo slew
 # estimates, the l2 encoder), three decimals; MPos is the tool pose (x y z mm, roll pitch
-# yaw deg), Q the joints (deg, l2 mm).
+# yaw deg), Q the joints (deg, l2 mm), WCO the work coordinate offset (wcs.py) now and then.
 import motion
 import protocol as proto
 import rotation
@@ -36,6 +36,16 @@ def report(app):
              "Bf:%d,%d" % (QUEUE_MAX - len(app.queue), proto.RX_BUFFER),
              "Ov:%d,100,100" % int(ov + 0.5),
              "Sp:%d" % int(app.speed_pct + 0.5)]
+    g = app.gcode
+    if g is not None:
+        # WCO: as GRBL sends it: in the first report, after a change, then every 10th report
+        # (30th while moving); senders show work positions as MPos - WCO
+        w = g.wcs
+        if w.sent > 0:
+            w.sent -= 1
+        else:
+            w.sent = 29 if st != proto.IDLE and st != proto.ALARM and st != proto.CHECK else 9
+            parts.append("WCO:" + proto.fmt3(w.wco()))
     sing = app.sing or ",".join(arm.singularities(q, 0.02))
     if sing:
         parts.append("Sing:" + sing)

@@ -115,9 +115,9 @@ def frame(data):
     """The lines of a byte stream as docs/protocol.md defines them.
 
     Returns [(kind, text, pos)] per line terminator (pos: its index in data): kind "line"
-    (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control or non-ASCII byte in
-    it). Realtime bytes belong to no line; 0x18 throws the partial line away; \r\n ends a
-    line once, also a long or a bad one.
+    (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control byte in it).
+    Realtime bytes belong to no line, nor do the other bytes >= 0x80 (dropped, as GRBL
+    does); 0x18 throws the partial line away; \r\n ends a line once, also a long or a bad one.
     """
     out = []
     buf = bytearray()
@@ -127,6 +127,8 @@ def frame(data):
             if b == proto.RT_RESET:
                 buf = bytearray()
                 over = bad = after_cr = False
+            continue
+        if b >= 0x80:
             continue
         if b == 0x0A or b == 0x0D:
             if b == 0x0A and after_cr:
@@ -749,7 +751,7 @@ def test_crlf_after_a_long_or_bad_line_is_one_line():
     r = boot_at_start("fz_crlf")
     try:
         r.send(b"FK " + b"1 " * 80 + b"\r\n")
-        r.send(b"FK 0 0 0 0 0 0\xff\r\n")
+        r.send(b"FK 0 0 0 0 0 0\x01\r\n")
         out = r.take()
         assert len(finals_of(out)) == 2, out
     finally:

@@ -119,9 +119,9 @@ def test_servo_report_is_the_pulse_sent_with_its_lead():
 def test_refusals_move_nothing():
     r = Rig("refuse")
     before = r.app.q_cmd
-    for line, code in (("MOVEJ 200 0 0 0 0 0", 54), ("MOVEP 0 0 500 0 0 0", 53),
-                       ("MOVEJ 1 2 3", 51), ("MOVEJ 1 2 3 4 5 inf", 2), ("FROB", 50),
-                       ("JOG X", 51), ("JOG W 1", 59), ("SPEED 500", 59)):
+    for line, code in (("MOVEJ 200 0 0 0 0 0", 204), ("MOVEP 0 0 500 0 0 0", 203),
+                       ("MOVEJ 1 2 3", 201), ("MOVEJ 1 2 3 4 5 inf", 2), ("FROB", 200),
+                       ("JOG X", 201), ("JOG W 1", 209), ("SPEED 500", 209)):
         out = r.cmd(line)
         assert out[-1].startswith("error:%d " % code), (line, out)
     r.cycles(5)
@@ -133,7 +133,7 @@ def test_torque_check_refuses_a_pose_with_a_heavy_payload():
     r = Rig("payload")
     assert r.cmd("PAYLOAD 0.5") == ["ok"]
     out = r.cmd("MOVEJ 0 22 0 0 0 0")
-    assert out[-1].startswith("error:56"), out
+    assert out[-1].startswith("error:206"), out
     assert r.cmd("PAYLOAD 0.2") == ["ok"]
     assert r.cmd("MOVEJ 0 22 0 0 0 0") == ["ok"]    # the report's 2.59 < 3.1 kgf.cm
     r.close()
@@ -309,7 +309,7 @@ def test_tasks_save_list_go_line_delete():
     r.wait_idle(15)
     close(r.status()["Q"], [-10, 5, 20, 0, 40, 0], 0.1, "at b")
     assert r.cmd("TASK DEL a") == ["ok"]
-    assert r.cmd("TASK GO a")[-1].startswith("error:57")
+    assert r.cmd("TASK GO a")[-1].startswith("error:207")
     r.close()
 
 
@@ -320,10 +320,10 @@ def test_task_set_checks_and_moves_nothing():
     assert r.app.tasks.get("pick") == (10.0, 5.0, -20.0, 30.0, 40.0, -50.0)
     assert r.app.q_cmd == before and r.app.state == "Idle"
     assert r.cmd("TASK LIST")[0] == "[TASK:pick:10.000,5.000,-20.000,30.000,40.000,-50.000]"
-    for line, code in (("TASK SET far 0 30 0 0 0 0", "error:54"),        # l2 beyond 22 mm
-                       ("TASK SET x 1 2 3", "error:51"),
+    for line, code in (("TASK SET far 0 30 0 0 0 0", "error:204"),        # l2 beyond 22 mm
+                       ("TASK SET x 1 2 3", "error:201"),
                        ("TASK SET x 1 2 3 4 5 nan", "error:2"),
-                       ("TASK SET bad/name 0 0 0 0 0 0", "error:59")):
+                       ("TASK SET bad/name 0 0 0 0 0 0", "error:209")):
         out = r.cmd(line)
         assert out[-1].startswith(code), (line, out)
     assert r.app.tasks.names() == ["pick"] and r.app.q_cmd == before
@@ -361,11 +361,14 @@ def test_line_too_long_and_bad_bytes_one_error_each():
     r = Rig("framing")
     r.take()
     r.send(b"FK " + b"1 " * 80 + b"\n")
-    r.send(b"FK 0 0 0 0 0 0\xff\n")
+    r.send(b"FK 0 0 0 0 0 0\x01\n")
     r.send(b"FK 0 0 0 0 0 0\n")
     out = r.take()
-    assert out[0].startswith("error:11") and out[1].startswith("error:52"), out
+    assert out[0].startswith("error:11") and out[1].startswith("error:202"), out
     assert out[-1] == "ok" and len(out) == 4
+    # a byte >= 0x80 that is no realtime byte is dropped before framing (GRBL): no error
+    r.send(b"\xffFK 0 0 0\xe9 0 0 0\xc2\n")
+    assert r.take()[-1] == "ok"
     r.close()
 
 
@@ -380,7 +383,7 @@ def test_stall_raises_alarm_and_home_clears_it():
     assert r.cmd("HOME")[-1] == "ok"
     r.wait_idle(20)
     assert r.app.state == "Idle"
-    close(r.status()["Q"], [0.0] * 6, 0.05, "home")
+    close(r.status()["Q"], [0.0, 0.0, 0.0, 0.0, 30.0, 0.0], 0.05, "HOME ends in the ready pose")
     r.close()
 
 
@@ -389,8 +392,8 @@ def test_pulse_calibration_aid():
     out = r.cmd("PULSE q3 1600")
     assert out[0].startswith("[PULSE:q3=1600.0") and out[-1] == "ok", out
     assert r.app.servos["q3"].enabled is False
-    assert r.cmd("PULSE q3 5000")[-1].startswith("error:59")
-    assert r.cmd("PULSE l2 1500")[-1].startswith("error:59")
+    assert r.cmd("PULSE q3 5000")[-1].startswith("error:209")
+    assert r.cmd("PULSE l2 1500")[-1].startswith("error:209")
     assert r.cmd("ENABLE") == ["ok"] and r.app.servos["q3"].enabled
     r.close()
 
@@ -449,7 +452,7 @@ def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
     r = _at_30("fault_cmd")
     r.app.arm.fk = _boom
     out = r.cmd("FK 0 0 0 0 0 0")
-    assert out[0].startswith("error:61 internal error: ZeroDivisionError"), out
+    assert out[0].startswith("error:211 internal error: ZeroDivisionError"), out
     assert out[1:] == ["ALARM:14", "[MSG:internal error: ZeroDivisionError: injected]"], out
     del r.app.arm.fk
     assert r.status()["state"] == "Alarm"
@@ -608,7 +611,58 @@ def test_a_calibration_with_an_absurd_angle_is_refused():
     r = Rig("cal_range")
     old = dict(r.app.servos["q3"].cal)
     for line in ("CAL q3 -1e38 600 90 2400", "CAL q3 -90 600 200 2400", "CAL q3 -90 600 90 2400 100"):
-        assert r.cmd(line)[-1].startswith("error:59 "), line
+        assert r.cmd(line)[-1].startswith("error:209 "), line
         assert r.app.servos["q3"].cal == old
     assert r.cmd("CAL q3 -90 600 90 2400") == ["ok"]
+    r.close()
+
+
+def test_a_soft_reset_during_motion_stops_there_without_an_alarm():
+    """GRBL raises ALARM:3 for a reset in motion (its steppers may have lost steps); here
+    the servos hold what they are sent and the l2 encoder keeps counting: the arm stops
+    where it is, says so, and stays Idle (docs/protocol.md, "Realtime bytes")."""
+    msg = "[MSG:Reset during motion: stopped where it was, position kept, no alarm]"
+    for what, line in (("run", "G1 X20 Y100 Z60 F300"), ("jog", "$J=G91 Y-20 F300"),
+                       ("joint", "MOVEJ 40 20 -40 0 30 0")):
+        r = _at_30("reset_" + what)
+        assert r.cmd(line)[-1] == "ok", line
+        r.cycles(10 if what == "joint" else 25)
+        assert r.app.state in ("Run", "Jog"), (what, r.app.status())
+        r.take()
+        r.send(b"\x18")
+        out = r.take()
+        assert out[0].startswith("Grbl 1.1") and msg in out, (what, out)
+        assert not [s for s in out if s.startswith("ALARM")], out
+        q = r.app.q_cmd
+        r.cycles(30)
+        assert r.app.state == "Idle" and r.app.queue == [] and r.app.motion is None
+        close(r.app.q_cmd, q, 0.0, what + ": nothing moves after the reset")
+        close(r.status()["Q"], r.app.arm.to_user(q), 0.05, what + ": the arm is where it stopped")
+        assert r.cmd("MOVEJ 0 5 0 0 30 0") == ["ok"], "no $X needed"
+        r.wait_idle(10)
+        close(r.status()["Q"], [0, 5, 0, 0, 30, 0], 0.05, what + ": moves again")
+        r.close()
+    # idle: no message; a reset in Hold:0 neither (GRBL: no alarm either)
+    r = _at_30("reset_idle")
+    r.take()
+    r.send(b"\x18")
+    assert msg not in r.take()
+    r.close()
+
+
+def test_a_soft_reset_while_homing_keeps_l2_counting_from_its_last_zero():
+    r = Rig("reset_home")
+    assert r.cmd("HOME")[-1] == "ok"
+    r.cycles(10)
+    assert r.app.state == "Home"
+    r.take()
+    r.send(b"\x18")
+    out = r.take()
+    assert "[MSG:Reset during motion: stopped where it was, position kept, no alarm]" in out, out
+    r.run(1.0)
+    assert r.app.state == "Idle" and r.app.axis.homed
+    assert r.cmd("MOVEJ 0 8 0 0 30 0") == ["ok"]
+    r.wait_idle(10)
+    close(r.status()["Q"][1], 8.0, 0.05, "l2 moves again")
+    close(r.plant.l2, 8.0, 0.05, "and the plant's carriage with it")
     r.close()

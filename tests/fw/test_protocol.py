@@ -65,11 +65,20 @@ def test_parse_numbers_counts():
 
 
 def test_error_lines_and_tables():
-    assert proto.error_line(proto.E_UNKNOWN_COMMAND, "'FOO'") == "error:50 unknown command: 'FOO'"
+    assert proto.error_line(proto.E_UNKNOWN_COMMAND, "'FOO'") == "error:200 unknown command: 'FOO'"
     assert proto.error_line(proto.E_LINE_TOO_LONG) == "error:11 line too long"
+    # GRBL 1.1's numbers where GRBL has the error; RobotWorks' own from 200 (they were 50-61,
+    # which grblHAL's table and bCNC's show as other firmware's errors: 50 as
+    # "Emergency stop", 60 as an SD card error): outside GRBL's 1-38, grblHAL's 1-84 and
+    # 253-255 and FluidNC's 1-179
     for code in proto.ERRORS:
-        assert 0 < code < 100
+        assert 0 < code <= 38 or 200 <= code < 253, code
     assert proto.E_TRAVEL == 15 and proto.E_BAD_JOG == 16 and proto.E_UNSUPPORTED == 20   # GRBL's numbers
+    assert proto.E_COORD_SYS == 29 and proto.E_LINE_TOO_LONG == 11 and proto.E_NOT_IDLE == 8
+    ours = (proto.E_UNKNOWN_COMMAND, proto.E_ARG_COUNT, proto.E_BAD_BYTE, proto.E_UNREACHABLE,
+            proto.E_JOINT_LIMIT, proto.E_SINGULAR, proto.E_TORQUE, proto.E_NOT_FOUND, proto.E_FLASH,
+            proto.E_BAD_VALUE, proto.E_BUSY, proto.E_INTERNAL)
+    assert list(ours) == list(range(200, 212)), ours              # the old 50..61, + 150, in order
 
 
 def test_fmt3():
