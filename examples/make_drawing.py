@@ -3,6 +3,18 @@
     python examples/make_drawing.py            # writes examples/drawing.gcode, checks it
     python examples/make_drawing.py --check    # only the reachability check (exit 1 if not)
     python examples/make_drawing.py -o FILE    # elsewhere
+    python examples/make_drawing.py --work     # examples/drawing_work.gcode: work coordinates
+
+--work (or --origin X Y Z) writes the same drawing relative to a work origin, as a CAM
+program for a plotter is written: X Y Z are work coordinates, zero at the origin, which the
+user sets by jogging the pen tip there and zeroing (a sender's "zero" buttons: G10 L20 P1
+X0 Y0 Z0). The default origin, machine (0, 55, -30), is on the paper, half way between
+the square and the circle and in the middle of the band the pen reaches at that height
+(40 to 75 mm from the base axis): with the origin there the drawing lands exactly where
+the absolute one does, inside the band. Z0 is the paper, the pen travels at Z8. A B C stay
+machine angles (the zero buttons set only X Y Z), so the G0 still holds the pen vertical.
+Zeroed elsewhere, the whole drawing moves by the difference; a move the offset puts out
+of reach is refused by the firmware (check mode finds it first), and nothing moves.
 
 The pen is the tool's z axis pointing straight down: the tool orientation is the constant
 RPY (A B C) = (180, 0, 90) deg (R = Rz(90) Ry(0) Rx(180): z_tool = -z_base, x_tool = +y_base).
@@ -28,6 +40,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 OUT = HERE / "drawing.gcode"
+OUT_WORK = HERE / "drawing_work.gcode"
+WORK_ORIGIN = (0.0, 55.0, -30.0)  # machine mm: the work zero of drawing_work.gcode (see above)
 
 RPY_DEG = (180.0, 0.0, 90.0)     # pen (tool z) straight down
 Z_DOWN = -30.0                   # the paper
@@ -77,15 +91,22 @@ def moves() -> list[tuple[str, tuple[float, float, float], str]]:
     return out
 
 
-def gcode_lines() -> list[str]:
+def gcode_lines(origin: tuple[float, float, float] | None = None) -> list[str]:
+    """The program; origin (machine mm): in work coordinates relative to it (None: absolute,
+    machine coordinates)."""
     a, b, c = RPY_DEG
+    ox, oy, oz = origin or (0.0, 0.0, 0.0)
     lines = ["(RobotWorks example: a square and a circle, pen held vertically)",
              "(made by examples/make_drawing.py; plane z = %s mm, A B C = %s %s %s deg)"
-             % (_fmt(Z_DOWN), _fmt(a), _fmt(b), _fmt(c)),
-             "G21 G90 ; mm, absolute"]
+             % (_fmt(Z_DOWN), _fmt(a), _fmt(b), _fmt(c))]
+    if origin is None:
+        lines.append("G21 G90 ; mm, absolute")
+    else:
+        lines += ["(work coordinates: zero the pen tip at machine X%s Y%s Z%s first, G10 L20 P1 X0 Y0 Z0)"
+                  % (_fmt(ox), _fmt(oy), _fmt(oz)), "G21 G90 G54 ; mm, absolute, work system 1"]
     feed = None
     for kind, (x, y, z), comment in moves():
-        words = [kind, "X" + _fmt(x), "Y" + _fmt(y), "Z" + _fmt(z)]
+        words = [kind, "X" + _fmt(x - ox), "Y" + _fmt(y - oy), "Z" + _fmt(z - oz)]
         if kind == "G0":
             words += ["A" + _fmt(a), "B" + _fmt(b), "C" + _fmt(c)]
         else:
@@ -104,7 +125,9 @@ def polyline() -> list[tuple[float, float, float]]:
 
 
 def check(params_path: str | Path = ROOT / "shared_params.json") -> list[str]:
-    """Problems of the program with the firmware's kinematics ([] when every move is fine)."""
+    """Problems of the program with the firmware's kinematics ([] when every move is fine).
+    The moves are machine coordinates: a work-coordinate program draws the same ones when
+    its origin is zeroed at WORK_ORIGIN (or the --origin given)."""
     fw = str(ROOT / "firmware")
     if fw not in sys.path:
         sys.path.insert(0, fw)
@@ -136,9 +159,16 @@ def check(params_path: str | Path = ROOT / "shared_params.json") -> list[str]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("-o", "--output", default=str(OUT), help="G-code file to write")
+    ap.add_argument("-o", "--output", help="G-code file to write (default examples/drawing.gcode,"
+                    " with --work examples/drawing_work.gcode)")
     ap.add_argument("--check", action="store_true", help="only check reachability")
+    ap.add_argument("--work", action="store_true",
+                    help="work coordinates, zero at machine X%g Y%g Z%g" % WORK_ORIGIN)
+    ap.add_argument("--origin", nargs=3, type=float, metavar=("X", "Y", "Z"),
+                    help="work coordinates, zero at this machine point (mm)")
     args = ap.parse_args(argv)
+    origin = tuple(args.origin) if args.origin else (WORK_ORIGIN if args.work else None)
+    output = args.output or str(OUT_WORK if origin is not None else OUT)
     problems = check()
     for p in problems:
         sys.stderr.write("make_drawing: " + p + "\n")
@@ -147,9 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.check:
         print("every move is reachable (%d moves)" % len(moves()))
         return 0
-    text = "\n".join(gcode_lines()) + "\n"
-    Path(args.output).write_text(text)
-    print("%s: %d lines" % (args.output, len(gcode_lines())))
+    lines = gcode_lines(origin)
+    Path(output).write_text("\n".join(lines) + "\n")
+    print("%s: %d lines" % (output, len(lines)))
     return 0
 
 

@@ -5,8 +5,9 @@
 # nearest to where the queue ends), G1 a straight line at feed F, G4 P a dwell in seconds.
 # Modal G90/G91, G20/G21, G54-G59; comments ( ) and ;, N line numbers; M0 pause, M2/M30
 # program end; M3/M4/M5, M7/M8/M9, S and T are accepted and only tracked (no spindle, no
-# coolant). Work coordinates (G10, G28, G30, G92, $#): wcs.py. Errors use protocol.py's
-# table (GRBL's numbers). docs/protocol.md, "GRBL senders".
+# coolant). Work coordinates: wcs.py (the offsets, G54-G59 in targets, WCO) and coords.py
+# (G10, G28, G30, G92, $#: imported on first use). Errors use protocol.py's table (GRBL's
+# numbers). docs/protocol.md, "GRBL senders".
 import commands
 import kinematics
 import motion
@@ -265,7 +266,8 @@ class Parser:
         target = None
         result = None
         if nm == 281 or nm == 301 or nm == 921 or coord:
-            result = _wcs.command(self, app, nm, b, sel, units_mm, absolute)
+            import coords           # on first use: most sessions never set an offset
+            result = coords.command(self, app, nm, b, sel, units_mm, absolute)
         elif b.axes:
             if motion_mode == 1 and feed <= 0.0:
                 raise proto.ProtocolError(proto.E_NO_FEED, "G1 needs F")
@@ -403,7 +405,8 @@ def _sys_settings(parser, app):
 
 
 def _sys_offsets(parser, app):
-    _wcs.report(app, parser.wcs)
+    import coords
+    coords.report(app, parser.wcs)
 
 
 def _sys_modes(parser, app):

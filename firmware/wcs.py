@@ -6,11 +6,10 @@
 # holds nine rows of six: G54..G59 (rows 0-5), the G28 and G30 machine positions (6, 7;
 # the ready pose until G28.1 / G30.1 store one) and G92 (8). Rows 0-7 are written
 # atomically to wcs.json (persist.py) before a change takes effect; G92 lives in RAM and a
-# reset clears it, as in GRBL. The G-code commands that set or use them are here too:
-# G10 L2 / L20, G28 / G28.1, G30 / G30.1, G92 / G92.1 and $#. Nothing here runs per cycle.
-import commands
+# reset clears it, as in GRBL. The G-code commands that set or use them (G10, G28, G30,
+# G92, $#) are in coords.py, imported when the first of them comes. Nothing here runs per
+# cycle.
 import persist
-import protocol as proto
 import rotation
 from kinematics import DEG
 
@@ -86,141 +85,6 @@ class Offsets:
         self.sent = 0
 
 
-# ---------------------------------------------------------------------- the G-code commands
 def pose(t):
     """(R, p) of machine coordinates t = X Y Z (mm) A B C (roll pitch yaw, deg)."""
     return rotation.rpy_to_R(t[3] * DEG, t[4] * DEG, t[5] * DEG), (t[0], t[1], t[2])
-
-
-def command(parser, app, code, b, sel, units_mm, absolute):
-    """G10 (code 100), G28 / G28.1 / G30 / G30.1 (280, 281, 300, 301), G92 / G92.1 (920,
-    921) of block b; sel: the block's coordinate system (0..5), units_mm and absolute its
-    modes. Returns None ('ok') or commands.PENDING; ProtocolError when refused (then
-    nothing has changed)."""
-    w = parser.wcs
-    if code == 920 or code == 921:                  # G92: RAM only, as GRBL
-        t = list(w.t)
-        if code == 921:
-            t[48:54] = [0.0] * 6
-        else:
-            if not b.axes:
-                raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "G92 needs axis words")
-            for i, v in _axis_values(b, units_mm):
-                t[48 + i] = _offset(parser.pos[i] - t[6 * sel + i] - v)
-        w.t = t
-        w.sent = 0
-        return None
-    if code == 281 or code == 301:                  # G28.1 / G30.1: store where the program is
-        r = G28 if code == 281 else G30
-        t = list(w.t)
-        t[6 * r:6 * r + 6] = [_offset(v) for v in parser.pos]
-        return _store(app, w, t)
-    if code == 280 or code == 300:                  # G28 / G30: by the axis words, then there
-        return _go_stored(parser, app, G28 if code == 280 else G30, b, sel, units_mm, absolute)
-    # G10 L2 Pn (the offset itself) or L20 Pn (the offset that makes here these work coordinates)
-    L = b.values.get("L")
-    P = b.values.get("P")
-    if L is None or P is None:
-        raise proto.ProtocolError(proto.E_MISSING_VALUE, "G10 needs L and P")
-    if L != 2 and L != 20:
-        raise proto.ProtocolError(proto.E_UNSUPPORTED, "G10 L%g: only L2 and L20" % L)
-    if P != int(P) or P > 6:
-        raise proto.ProtocolError(proto.E_COORD_SYS, "G10 P%g: P0 (the active system) or P1-P6 (G54-G59)" % P)
-    if not b.axes:
-        raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "G10 needs axis words")
-    r = sel if P == 0 else int(P) - 1
-    t = list(w.t)
-    for i, v in _axis_values(b, units_mm):
-        t[6 * r + i] = _offset(parser.pos[i] - t[48 + i] - v if L == 20 else v)
-    return _store(app, w, t)
-
-
-def _axis_values(b, units_mm):
-    # (axis index, value in mm / deg) of the block's axis words
-    out = []
-    for k in b.axes:
-        i = "XYZABC".index(k)
-        v = b.axes[k]
-        if i < 3 and not units_mm:
-            v *= 25.4
-        out.append((i, v))
-    return out
-
-
-def _offset(v):
-    if not -BIG <= v <= BIG:
-        raise proto.ProtocolError(proto.E_BAD_VALUE, "an offset or stored position is at most %g" % BIG)
-    return v
-
-
-def _store(app, w, t):
-    # rows 0-7 changed: on flash first (GRBL finishes the queued motion before it writes, and
-    # so does this: the line waits, and so do the lines after it), then in effect
-    if app.check_mode:
-        w.t = t                                     # checked, not kept: $C off restores
-        w.sent = 0
-        return None
-    if app.motion is None and not app.queue:
-        _commit(app, w, t)
-        return None
-    app.job = (None, lambda: _commit_reply(app, w, t), False, None)   # planner.plan_step
-    return commands.PENDING
-
-
-def _commit(app, w, t):
-    try:
-        w.save(t, app.fs)
-    except OSError as e:
-        raise proto.ProtocolError(proto.E_FLASH, "%s: %s" % (FILE, e))
-    w.t = t
-    w.sent = 0
-
-
-def _commit_reply(app, w, t):
-    # the deferred store of a line that waited for the queue to drain: its answer
-    try:
-        _commit(app, w, t)
-    except proto.ProtocolError as e:
-        app.bad_lines += 1
-        app.write(proto.error_line(e.code, e.text))
-        return
-    app.write("ok")
-
-
-def _go_stored(parser, app, r, b, sel, units_mm, absolute):
-    # G28 / G30: a rapid to the axis words' point (work coordinates, G90/G91), then a rapid
-    # to the stored position (only the axes named, when some are); both checked first
-    stored = w_row = parser.wcs.row(r)
-    mid = None
-    if b.axes:
-        mid = parser.target(b, absolute, units_mm, False, sel)
-        stored = list(mid)
-        for k in b.axes:
-            i = "XYZABC".index(k)
-            stored[i] = w_row[i]
-    pl = app.planner
-    pl.require_motion_ok()
-    q = app.q_plan
-    qm = None
-    if mid is not None:
-        R, p = pose(mid)
-        qm = pl.solve(R, p, q)[0]
-        pl.check_target(qm)
-        q = qm
-    R, p = pose(stored)
-    qe = pl.solve(R, p, q)[0]
-    pl.check_target(qe)
-    if qm is not None:
-        pl.joint_move(qm)
-    pl.joint_move(qe)
-    parser.pos = stored
-    parser.q_seen = app.q_plan
-    return None
-
-
-def report(app, w):
-    """$#: [G54:...] .. [G59:...], [G28:...], [G30:...], [G92:...], [TLO:0.000], [PRB:...:0]."""
-    for r in range(9):
-        app.write("[%s:%s]" % (NAMES[r], proto.fmt3(w.row(r))))
-    app.write("[TLO:0.000]")
-    app.write("[PRB:%s:0]" % proto.fmt3((0.0,) * 6))

@@ -659,3 +659,121 @@ def test_a_task_file_with_a_huge_integer_is_reported_at_boot():
         assert_reported_and_set_aside(r, "tasks.json", files["tasks.json"], out)
     finally:
         rig_mod.wipe(folder_of(name))
+
+
+# ---------------------------------------------------------------------- work offsets (wcs.json)
+WCS_OLD = "G10 L2 P1 X1.25 Y-2 Z3 A4 B5 C6"
+WCS_NEW = "G10 L2 P2 X-7.5 Y8"
+
+
+def wcs_rows(r):
+    """G54..G59, G28, G30 as the booted firmware has them."""
+    return [r.app.gcode.wcs.row(k) for k in range(8)]
+
+
+def wcs_image(which):
+    """The flash with tasks, calibration and pose ('full'), plus wcs.json with WCS_OLD ('old')."""
+    files = image("full")
+    if which == "old":
+        name = unique("cr_wcs_image")
+        write_files(name, files)
+        r = boot(name)
+        try:
+            assert r.cmd(WCS_OLD) == ["ok"]
+            files = read_files(name)
+        finally:
+            r.close()
+        assert "wcs.json" in files
+    return files
+
+
+def assert_wcs_clean(r):
+    out = assert_clean_boot(r)
+    assert not [s for s in out if s.startswith("[MSG:wcs")], out
+
+
+@pytest.mark.parametrize("fat,which", [(False, "old"), (True, "old"), (False, "none"), (True, "none")],
+                         ids=["lfs-old", "fat-old", "lfs-none", "fat-none"])
+def test_a_reset_at_every_step_of_an_offset_save_keeps_the_old_or_the_new(fat, which):
+    """G10 writes wcs.json (temporary file + rename) before the offsets take effect: a power
+    cut at any operation of that save leaves the old offsets or the new ones, whole."""
+    name = unique("cr_wcs_%s_%s" % ("fat" if fat else "lfs", which))
+    files = wcs_image(which)
+    try:
+        write_files(name, files)
+        r = boot(name)
+        old = wcs_rows(r)
+        r.close()
+        new = [list(row) for row in old]
+        new[1][0], new[1][1] = -7.5, 8.0
+        # the save without a cut: its operations
+        write_files(name, files)
+        r = boot(name, fs_class(fat=fat))
+        r.take()
+        r.fs.ops = []
+        r.fs.armed = True
+        assert r.cmd(WCS_NEW) == ["ok"]
+        ops = list(r.fs.ops)
+        commit = committed_at(ops, files)
+        assert commit is not None and ops[0].startswith("open wcs.json.tmp"), ops
+        r2 = boot(name)
+        assert_wcs_clean(r2)
+        assert wcs_rows(r2) == new
+        seen = []
+        for partial in (0.0, 0.5):
+            for k in range(1, len(ops) + 1):
+                write_files(name, files)
+                r = boot(name, fs_class(fat=fat, partial=partial, crash_at=k))
+                r.take()
+                r.fs.ops = []
+                r.fs.armed = True
+                with pytest.raises(PowerCut):
+                    r.cmd(WCS_NEW)
+                after_cut = read_files(name)
+                r2 = boot(name)
+                assert_wcs_clean(r2)
+                got = wcs_rows(r2)
+                assert got == old or got == new, (k, ops[k - 1], got)
+                seen.append("new" if got == new else "old")
+                assert seen[-1] == ("new" if k > commit else "old"), (k, ops[k - 1], seen[-1], commit, ops)
+                assert matches(state_of(r2), expected_before(files)), "the other files are untouched"
+                # a second cut, during the recovery at the next boot, loses nothing either
+                if partial == 0.5:
+                    write_files(name, after_cut)
+                    probe = boot(name, fs_class(armed=True))
+                    for j in range(1, len(probe.fs.ops) + 1):
+                        write_files(name, after_cut)
+                        with pytest.raises(PowerCut):
+                            boot(name, fs_class(armed=True, crash_at=j))
+                        r3 = boot(name)
+                        assert_wcs_clean(r3)
+                        assert wcs_rows(r3) == (new if seen[-1] == "new" else old), j
+        assert seen.count("old") >= 2 and seen.count("new") >= 2, seen
+        print("\n%d operations, outcomes per cut: %s" % (len(ops), " ".join(seen)))
+    finally:
+        rig_mod.wipe(folder_of(name))
+
+
+@pytest.mark.parametrize("content", [b"", b"{garbage", b"[]", b"null", b'{"G54": [1, 2, 3]}',
+                                     b'{"G54": [0, 0, 0, 0, 0, NaN]}', b'{"G54": [0, 0, 0, 0, 0, 1e999]}',
+                                     b'{"G54": [0, 0, 0, 0, 0, 2e6]}', b'{"G54": [0, 0, 0, 0, 0, true]}',
+                                     b'{"G92": [0, 0, 0, 0, 0, 0]}', b'{"G54": {"x": 1}}', b'{"G54": [0, 0, 0, 0, 0, 0]'],
+                         ids=lambda c: c.decode("latin-1")[:24])
+def test_a_corrupt_offsets_file_is_reported_kept_aside_and_zeros_used(content):
+    name = unique("cr_wcs_corrupt")
+    files = wcs_image("old")
+    files["wcs.json"] = content
+    try:
+        write_files(name, files)
+        r = boot(name)
+        out = r.take()
+        msgs = [s for s in out if s.startswith("[MSG:wcs:")]
+        assert len(msgs) == 1 and "kept as wcs.json.bad" in msgs[0], out
+        assert "wcs.json.bad" in r.fs.listdir() and "wcs.json" not in r.fs.listdir()
+        rows = wcs_rows(r)
+        assert rows[:6] == [[0.0] * 6] * 6, rows
+        assert matches(state_of(r), expected_before(files)), "the other files still load"
+        assert r.cmd("G10 L2 P1 X1") == ["ok"]          # and the next save works
+        assert wcs_rows(boot(name))[0][0] == 1.0
+    finally:
+        rig_mod.wipe(folder_of(name))
