@@ -392,7 +392,7 @@ def cmd_help(app, args):
 
 # word -> (handler, usage)
 COMMANDS = {
-    "HOME": (cmd_home, "- home l2 on its end stop, then every joint to 0"),
+    "HOME": (cmd_home, "- home l2 on its end stop, then the ready pose (ready_deg)"),
     "MOVEJ": (cmd_movej, "q1 l2 q3 q4 q5 q6 - joint move (deg, mm)"),
     "MOVEP": (cmd_movep, "x y z roll pitch yaw - IGM, nearest solution, joint move"),
     "LINE": (cmd_line, "x y z [roll pitch yaw] - straight line of the tool"),

@@ -37,7 +37,7 @@ def test_batch_mode_prints_status_and_answers_exit_status():
                        input="MOVEJ 5 0 0 0 0 0\nFROB\nIK 0 118 48 -90 -90 0\n",
                        cwd=ROOT, capture_output=True, text=True, timeout=90)
     assert r.returncode == 1, r.stdout + r.stderr          # FROB was refused
-    assert any(l.startswith("error:50") for l in r.stdout.splitlines())
+    assert any(l.startswith("error:200") for l in r.stdout.splitlines())
     assert any(l.startswith("[IK:") for l in r.stdout.splitlines())
     assert "Q:5.000,0.000,0.000,0.000,0.000,0.000" in r.stdout      # --wait: the final pose
 
@@ -296,7 +296,7 @@ def test_batch_json_is_one_object_per_line_sent():
     assert r.returncode == 1 and [o["sent"] for o in objs] == ["?", "MOVEJ 5 0 0 0 0 0", "FROB", None]
     assert objs[0]["status"]["state"] == "Idle" and objs[0]["status"]["mpos"][:3] == [0.0, 118.0, 48.0]
     assert objs[1]["ok"] and objs[1]["answers"] == ["ok"]
-    assert not objs[2]["ok"] and objs[2]["answers"][0].startswith("error:50")
+    assert not objs[2]["ok"] and objs[2]["answers"][0].startswith("error:200")
     assert objs[3]["final"]["q"] == [5.0, 0.0, 0.0, 0.0, 0.0, 0.0]
 
 

@@ -340,9 +340,9 @@ def test_check_pass_reports_the_unreachable_line_and_nothing_moves(board, tmp_pa
     errs = out["check"]["errors"]
     assert [e["line"] for e in errs] == [5], errs
     assert errs[0]["text"] == "G1 X10 Y200 Z-30 (out of reach)"
-    assert re.match(r"error:5[345] ", errs[0]["error"]), errs[0]
+    assert re.match(r"error:20[345] ", errs[0]["error"]), errs[0]
     assert out["streamed"] == 0 and out["check"]["lines"] == 6
-    assert "line 5: G1 X10 Y200 Z-30 (out of reach): error:5" in r.stderr
+    assert "line 5: G1 X10 Y200 Z-30 (out of reach): error:20" in r.stderr
     after = _query(board)
     assert after.state == "Idle"
     # nothing moved: the servos' angles are the same, l2 (measured by its encoder) within
@@ -372,7 +372,7 @@ def test_cli_streams_a_program_then_stops_at_the_first_refused_line(board, tmp_p
                    "G1 X10 Y55 Z-30\n")
     r = _cli(str(bad), "--port", board, "--no-check")
     assert r.returncode == 1, r.stdout + r.stderr
-    assert "line 2: G1 X0 Y200 Z-30 (refused): error:5" in r.stderr
+    assert "line 2: G1 X0 Y200 Z-30 (refused): error:20" in r.stderr
     assert "feed hold" in r.stderr
     st = _query(board)
     assert st.state.startswith("Hold"), st
