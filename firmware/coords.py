@@ -26,7 +26,7 @@ def command(parser, app, code, b, sel, units_mm, absolute):
         else:
             if not b.axes:
                 raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "G92 needs axis words")
-            for i, v in _axis_values(b, units_mm):
+            for i, v in parser.axis_values(b, units_mm):
                 t[48 + i] = _offset(parser.pos[i] - t[6 * sel + i] - v)
         w.t = t
         w.sent = 0
@@ -51,21 +51,9 @@ def command(parser, app, code, b, sel, units_mm, absolute):
         raise proto.ProtocolError(proto.E_NO_AXIS_WORDS, "G10 needs axis words")
     r = sel if P == 0 else int(P) - 1
     t = list(w.t)
-    for i, v in _axis_values(b, units_mm):
+    for i, v in parser.axis_values(b, units_mm):
         t[6 * r + i] = _offset(parser.pos[i] - t[48 + i] - v if L == 20 else v)
     return _store(app, w, t)
-
-
-def _axis_values(b, units_mm):
-    # (axis index, value in mm / deg) of the block's axis words
-    out = []
-    for k in b.axes:
-        i = "XYZABC".index(k)
-        v = b.axes[k]
-        if i < 3 and not units_mm:
-            v *= 25.4
-        out.append((i, v))
-    return out
 
 
 def _offset(v):
@@ -116,8 +104,7 @@ def _go_stored(parser, app, r, b, sel, units_mm, absolute):
     if b.axes:
         mid = parser.target(b, absolute, units_mm, False, sel)
         stored = list(mid)
-        for k in b.axes:
-            i = "XYZABC".index(k)
+        for i, v in parser.axis_values(b, units_mm):
             stored[i] = w_row[i]
     pl = app.planner
     pl.require_motion_ok()

@@ -214,17 +214,22 @@ class Parser:
         return self.execute(app, parse_block(block))
 
     # ------------------------------------------------------------------ G-code
-    def target(self, b, absolute, units_mm, g53, sel):
-        """The machine coordinates the block's axis words ask for: incremental from where the
-        program is, absolute in the coordinate system sel (0..5, plus G92), or in machine
-        coordinates with G53; X Y Z in inches under G20."""
-        t = list(self.pos)
-        w = self.wcs.t
+    def axis_values(self, b, units_mm):
+        """[(axis 0..5, value in mm / deg)] of the block's axis words (X Y Z inches under G20)."""
+        out = []
         for k in b.axes:
             i = _AXES.index(k)
             v = b.axes[k]
-            if i < 3 and not units_mm:
-                v *= MM_PER_INCH
+            out.append((i, v * MM_PER_INCH if i < 3 and not units_mm else v))
+        return out
+
+    def target(self, b, absolute, units_mm, g53, sel):
+        """The machine coordinates the block's axis words ask for: incremental from where the
+        program is, absolute in the coordinate system sel (0..5, plus G92), or in machine
+        coordinates with G53."""
+        t = list(self.pos)
+        w = self.wcs.t
+        for i, v in self.axis_values(b, units_mm):
             if not absolute:
                 v += t[i]
             elif not g53:

@@ -33,7 +33,7 @@ def report(app):
              "MPos:" + proto.fmt3((p[0], p[1], p[2], rpy[0] / DEG, rpy[1] / DEG, rpy[2] / DEG)),
              "Q:" + proto.fmt3(arm.to_user(q)),
              "FS:%d,0" % int(feed + 0.5),
-             "Bf:%d,%d" % (QUEUE_MAX - len(app.queue), proto.RX_BUFFER),
+             "Bf:%d,%d" % (max(0, QUEUE_MAX - len(app.queue)), proto.RX_BUFFER),
              "Ov:%d,100,100" % int(ov + 0.5),
              "Sp:%d" % int(app.speed_pct + 0.5)]
     g = app.gcode
