@@ -338,6 +338,7 @@ def test_persistence_across_reset():
     r.cmd("TASK SAVE p")
     r.cmd("CAL q3 -90 600 90 2400")
     r.cmd("CAL SAVE")
+    r = None                                    # power off: one firmware in the heap at a time
     r2 = Rig("persist", keep=True, l2=3.0)      # power cycle: same flash, plant where it was
     close(r2.status()["Q"], [15, 3, -5, 10, 20, 30], 0.03, "restored pose")
     assert r2.app.tasks.names() == ["p"]
@@ -349,6 +350,7 @@ def test_corrupt_pose_file_reported_and_set_aside():
     r = Rig("corrupt")
     with open(r.folder + "/pose.json", "w") as f:
         f.write("{garbage")
+    r = None
     r2 = Rig("corrupt", keep=True)
     out = r2.take()
     assert any(s.startswith("[MSG:pose:") for s in out), out
@@ -409,7 +411,9 @@ def _at_30(name):
 def test_a_jog_beyond_the_travel_is_refused_as_a_grbl_jog_is():
     r = _at_30("jog_travel")
     q = r.app.q_cmd
-    for line in ("JOG X 1e308", "JOG J1 1e308", "JOG X 1e300", "JOG J2 30", "JOG Z 100", "JOG RX 200",
+    # huge but finite in single precision too (3e38 < 3.4e38; 1e300 is inf there, refused
+    # as a bad number: error:2)
+    for line in ("JOG X 3e38", "JOG J1 3e38", "JOG X 1e30", "JOG J2 30", "JOG Z 100", "JOG RX 200",
                  "$J=G91 X1000000 F100"):
         out = r.cmd(line)
         assert len(out) == 1 and out[0].startswith("error:15 "), (line, out)
@@ -617,36 +621,51 @@ def test_a_calibration_with_an_absurd_angle_is_refused():
     r.close()
 
 
-def test_a_soft_reset_during_motion_stops_there_without_an_alarm():
+_RESET_MSG = "[MSG:Reset during motion: stopped where it was, position kept, no alarm]"
+
+
+def _reset_during(name, line, cycles):
     """GRBL raises ALARM:3 for a reset in motion (its steppers may have lost steps); here
     the servos hold what they are sent and the l2 encoder keeps counting: the arm stops
     where it is, says so, and stays Idle (docs/protocol.md, "Realtime bytes")."""
-    msg = "[MSG:Reset during motion: stopped where it was, position kept, no alarm]"
-    for what, line in (("run", "G1 X20 Y100 Z60 F300"), ("jog", "$J=G91 Y-20 F300"),
-                       ("joint", "MOVEJ 40 20 -40 0 30 0")):
-        r = _at_30("reset_" + what)
-        assert r.cmd(line)[-1] == "ok", line
-        r.cycles(10 if what == "joint" else 25)
-        assert r.app.state in ("Run", "Jog"), (what, r.app.status())
-        r.take()
-        r.send(b"\x18")
-        out = r.take()
-        assert out[0].startswith("Grbl 1.1") and msg in out, (what, out)
-        assert not [s for s in out if s.startswith("ALARM")], out
-        q = r.app.q_cmd
-        r.cycles(30)
-        assert r.app.state == "Idle" and r.app.queue == [] and r.app.motion is None
-        close(r.app.q_cmd, q, 0.0, what + ": nothing moves after the reset")
-        close(r.status()["Q"], r.app.arm.to_user(q), 0.05, what + ": the arm is where it stopped")
-        assert r.cmd("MOVEJ 0 5 0 0 30 0") == ["ok"], "no $X needed"
-        r.wait_idle(10)
-        close(r.status()["Q"], [0, 5, 0, 0, 30, 0], 0.05, what + ": moves again")
-        r.close()
-    # idle: no message; a reset in Hold:0 neither (GRBL: no alarm either)
+    r = _at_30(name)
+    assert r.cmd(line)[-1] == "ok", line
+    r.cycles(cycles)
+    assert r.app.state in ("Run", "Jog"), (line, r.app.status())
+    r.take()
+    r.send(b"\x18")
+    out = r.take()
+    assert out[0].startswith("Grbl 1.1") and _RESET_MSG in out, (line, out)
+    assert not [s for s in out if s.startswith("ALARM")], out
+    q = r.app.q_cmd
+    r.cycles(30)
+    assert r.app.state == "Idle" and r.app.queue == [] and r.app.motion is None
+    close(r.app.q_cmd, q, 0.0, line + ": nothing moves after the reset")
+    close(r.status()["Q"], r.app.arm.to_user(q), 0.05, line + ": the arm is where it stopped")
+    assert r.cmd("MOVEJ 0 5 0 0 30 0") == ["ok"], "no $X needed"
+    r.wait_idle(10)
+    close(r.status()["Q"], [0, 5, 0, 0, 30, 0], 0.05, line + ": moves again")
+    r.close()
+
+
+def test_a_soft_reset_during_a_line_stops_there_without_an_alarm():
+    _reset_during("reset_run", "G1 X20 Y100 Z60 F300", 25)
+
+
+def test_a_soft_reset_during_a_jog_stops_there_without_an_alarm():
+    _reset_during("reset_jog", "$J=G91 Y-20 F300", 25)
+
+
+def test_a_soft_reset_during_a_joint_move_stops_there_without_an_alarm():
+    _reset_during("reset_joint", "MOVEJ 40 20 -40 0 30 0", 10)
+
+
+def test_a_soft_reset_when_idle_says_nothing_of_motion():
     r = _at_30("reset_idle")
     r.take()
     r.send(b"\x18")
-    assert msg not in r.take()
+    out = r.take()
+    assert out[0].startswith("Grbl 1.1") and _RESET_MSG not in out, out
     r.close()
 
 
@@ -658,7 +677,7 @@ def test_a_soft_reset_while_homing_keeps_l2_counting_from_its_last_zero():
     r.take()
     r.send(b"\x18")
     out = r.take()
-    assert "[MSG:Reset during motion: stopped where it was, position kept, no alarm]" in out, out
+    assert _RESET_MSG in out, out
     r.run(1.0)
     assert r.app.state == "Idle" and r.app.axis.homed
     assert r.cmd("MOVEJ 0 8 0 0 30 0") == ["ok"]
