@@ -174,8 +174,9 @@ class Framer:
 
     push(b) returns NOTHING, LINE (line() gives the bytes), TOO_LONG (the line was longer
     than LINE_MAX: answer error once, the whole line is dropped) or BAD_BYTE (a control or
-    non-ASCII byte was in it: last_bad holds the first). \\n, \\r and \\r\\n each end a line
-    once; a tab counts as a space.
+    non-ASCII byte was in it: last_bad holds the first; receiver.py drops bytes >= 0x80
+    before they get here, as GRBL does). \\n, \\r and \\r\\n each end a line once; a tab
+    counts as a space.
     """
 
     def __init__(self, maxlen=LINE_MAX):
