@@ -14,6 +14,7 @@ import motion
 import protocol as proto
 import rigm
 import trajectory
+from kinematics import DEG
 
 QUEUE_MAX = 16             # planner blocks a sender may have queued
 BOOT_SPEED = 0.25          # speed scale of the first move after power-up (servos unhomed)
@@ -237,7 +238,7 @@ class Planner:
             if status != rigm.CONVERGED:
                 return False
             w = rigm.rot_error(arm.fk(q)[0], line.R0)
-            what = "the orientation turned %.2f deg" % (sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) * 57.29578)
+            what = "the orientation turned %.2f deg" % (sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) / DEG)
             t_min = line.length_mm / feed
         else:
             sols = arm.ik(line.R_end, line.p_end, q_near=q0)
