@@ -12,11 +12,22 @@ on the drawing moved by the work offset, within the 0.5 mm that docs/streaming.m
 
 Waits are on conditions (answers, states, the trace), never on fixed sleeps; a board that
 fell behind real time fails with the measured gaps and the load (test_stream's rule).
+
+Stalls. When the host holds the virtual board's process up (a busy 2-core machine), the
+simulated plant catches up by up to 0.1 s at once with the motor's last effort (sim/plant.py
+Plant.sync), so l2 runs on while the firmware's loop is not running: a stall of 0.15 s on
+the square's left edge, where l2 moves at 13 mm/s, put the true pen 0.4 mm off the path
+(SIGSTOP on the board's process, measured). A real board's loop is not held up that way.
+The trace shows each stall as a gap in plant time between its lines (written every 20 ms of
+plant time when the firmware reads an input); the path is checked everywhere except the
+STALL_RECOVERY_S after each gap over STALL_S, and at least 70 % of the drawn trace must be
+checked, else the test fails naming the stalls and the load.
 """
 from __future__ import annotations
 
 import importlib.util
 import math
+import os
 import time
 
 import pytest
@@ -28,6 +39,13 @@ from test_stream import _dist_to_polyline, _fail_if_behind, _g1_polyline, _true_
 
 EXAMPLES = ROOT / "examples"
 SENDER_JOG_FEED = 600                    # mm/min, a sender's jog feed
+STALL_S = 0.04                           # a plant-time gap in the trace over two of its periods
+STALL_RECOVERY_S = 0.6                   # the l2 loop settles within this (tests/fw/test_axis: 0.58 s)
+
+
+def _stalls(true) -> list[tuple[float, float]]:
+    """(plant time, length s) of each gap between trace lines longer than STALL_S."""
+    return [(a[0], b[0] - a[0]) for a, b in zip(true, true[1:]) if b[0] - a[0] > STALL_S]
 
 
 def _make_drawing():
@@ -244,15 +262,24 @@ def test_a_pen_plotter_session_with_a_grbl_sender(vboard, tmp_path):
     leave = next((i for i in range(enter, len(true)) if not near[i]), len(true))
     first = min(range(enter, leave), key=lambda i: math.dist(true[i][1:], path[0]))
     drawn = [p for (t, *p) in true[first:]]
-    errs = [_dist_to_polyline(p, path) for p in drawn]
+    stalls = _stalls(true[first:])
+    checked = [p for (t, *p) in true[first:]
+               if not any(t0 < t <= t0 + gap + STALL_RECOVERY_S for t0, gap in stalls)]
+    errs = [_dist_to_polyline(p, path) for p in checked]
     worst = max(errs)
     end_err = math.dist(drawn[-1], path[-1])
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"\nsession: {len(items)} lines streamed in {res.elapsed_s:.1f} s, at most {res.max_in_flight} "
-          f"bytes in flight; the true pen: {len(drawn)} points, worst {worst:.3f} mm from the drawing, "
-          f"ends {end_err:.3f} mm from it; G54 {[round(v, 3) for v in g54[:3]]}")
+          f"bytes in flight; the true pen: {len(drawn)} points, {len(checked)} checked "
+          f"({len(stalls)} stalls of the board's process, longest {max([g for _, g in stalls] or [0]):.3f} s), "
+          f"worst {worst:.3f} mm from the drawing, ends {end_err:.3f} mm from it; G54 "
+          f"{[round(v, 3) for v in g54[:3]]}; load {load:.1f}")
     if worst >= 0.5 or end_err >= 0.5:
         _fail_if_behind(slider.statuses, f"true path {worst:.2f} mm off, end {end_err:.2f} mm off")
-    assert len(drawn) > 200 and worst < 0.5, (worst, drawn[errs.index(worst)])
+    assert len(checked) >= 0.7 * len(drawn), (
+        f"the virtual board's process was held up {len(stalls)} times ({stalls[:5]}, load {load:.1f} on "
+        f"{os.cpu_count()} CPUs): only {len(checked)} of {len(drawn)} trace points could be checked")
+    assert len(drawn) > 200 and worst < 0.5, (worst, checked[errs.index(worst)], stalls)
     assert end_err < 0.5, (drawn[-1], path[-1])
     # the pen went round: near every corner of the square and all around the circle
     for cx, cy in md.square_points()[:4]:
