@@ -115,9 +115,9 @@ def frame(data):
     """The lines of a byte stream as docs/protocol.md defines them.
 
     Returns [(kind, text, pos)] per line terminator (pos: its index in data): kind "line"
-    (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control or non-ASCII byte in
-    it). Realtime bytes belong to no line; 0x18 throws the partial line away; \r\n ends a
-    line once, also a long or a bad one.
+    (text: the line), "long" (over LINE_MAX bytes) or "bad" (a control byte in it).
+    Realtime bytes belong to no line, nor do the other bytes >= 0x80 (dropped, as GRBL
+    does); 0x18 throws the partial line away; \r\n ends a line once, also a long or a bad one.
     """
     out = []
     buf = bytearray()
@@ -127,6 +127,8 @@ def frame(data):
             if b == proto.RT_RESET:
                 buf = bytearray()
                 over = bad = after_cr = False
+            continue
+        if b >= 0x80:
             continue
         if b == 0x0A or b == 0x0D:
             if b == 0x0A and after_cr:
@@ -749,7 +751,7 @@ def test_crlf_after_a_long_or_bad_line_is_one_line():
     r = boot_at_start("fz_crlf")
     try:
         r.send(b"FK " + b"1 " * 80 + b"\r\n")
-        r.send(b"FK 0 0 0 0 0 0\xff\r\n")
+        r.send(b"FK 0 0 0 0 0 0\x01\r\n")
         out = r.take()
         assert len(finals_of(out)) == 2, out
     finally:
@@ -862,7 +864,10 @@ GCODE = [("G0 X{} Y{} Z{} A{} B{} C{}", ["%.3f" % v for v in TOOL]),
          ("G91 G0 Z{}", ["1"]), ("G20 G0 X{}", ["-0.54"]), ("G4 P{}", ["0.1"]), ("G{}", ["90"]), ("M{}", ["5"]),
          ("N{} G4 P0", ["10"]), ("S{}", ["100"]), ("T{}", ["1"]), ("G1 F{}", ["100"]),
          ("$J=G91 X{} F100", ["1"]), ("$J=G91 Y1 F{}", ["100"]),
-         ("$J=G90 X{} Y{} Z{} F200", ["%.3f" % v for v in TOOL[:3]])]
+         ("$J=G90 X{} Y{} Z{} F200", ["%.3f" % v for v in TOOL[:3]]),
+         ("G10 L20 P{} X{} Y{} Z{}", ["1", "0", "0", "0"]), ("G10 L2 P{} X{} C{}", ["2", "1", "-2"]),
+         ("G92 X{} Y{}", ["1", "-2"]), ("G92.1 G55 G0 X{}", ["%.3f" % TOOL[0]]), ("G28.1 G4 P{}", ["0"]),
+         ("G91 G28 Z{}", ["0"]), ("G30 X{}", ["%.3f" % TOOL[0]])]
 
 
 @st.composite

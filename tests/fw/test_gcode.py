@@ -120,10 +120,11 @@ def test_gcode_program_square():
 def test_gcode_words_and_errors():
     r = ready("gc_err")
     before = r.app.q_cmd
-    for line, code in (("G2 X1 Y1 I1", 20), ("G55", 20), ("M6", 20), ("G0 G1 X1", 21),
+    for line, code in (("G2 X1 Y1 I1", 20), ("G59.1", 29), ("M6", 20), ("G0 G1 X1", 21),
                        ("G0 X1 X2", 25), ("G4", 28), ("F-1", 4), ("G1 X1", 22), ("G0 Xa", 2),
                        ("1X", 1), ("G80 X1", 31), ("G0 X1 P1", 36), ("G80 G53", 30), ("G53 G4 P1", 21),
-                       ("G0 X500", 53), ("G0 Z400", 53), ("G0.5", 23), ("G93", 20), ("N99999999 G0", 27)):
+                       ("G0 X500", 203), ("G0 Z400", 203), ("G0.5", 23), ("G93", 20), ("N99999999 G0", 27),
+                       ("G43.1 Z1", 20), ("G0 X1 L2", 36)):
         out = r.cmd(line)
         assert out[-1].startswith("error:%d " % code), (line, out)
     r.cycles(5)
@@ -185,4 +186,99 @@ def test_consecutive_g1_segments_flow_without_a_stop():
         if r.app.state == "Idle":
             break
     assert still == 0, still
+    r.close()
+
+
+# ---------------------------------------------------------------------- UTF-8 realtime bytes
+def test_bytes_over_0x7f_are_dropped_before_framing_and_utf8_realtime_bytes_act():
+    r = ready("gc_utf8")
+    x0, y0, z0 = r.status()["MPos"][:3]
+    # a stream as a UTF-8 sender writes it: the override bytes 0x91 (+10 %) and 0x92 (-10 %)
+    # as C2 91 / C2 92 in the middle of lines, a lone C2 just before a line, other bytes
+    # >= 0x80 (a UTF-8 quote E2 80 99, 0xFF) between the words
+    stream = (b"G21 G90\n"
+              b"G1 X%.3f\xc2\x91 Y%.3f F300\n" % (x0 + 3, y0) +
+              b"\xc2G1 X%.3f Y%.3f\n" % (x0 + 3, y0 - 3) +
+              b"\xe2\x80\x99G1 X%.3f\xff Y%.3f\xc2\x91\xc2\x91\n" % (x0, y0 - 3) +
+              b"G4 P0.1\xc2\x92\n")
+    r.take()
+    r.send(stream)
+    r.wait_idle(20)
+    out = r.take()
+    assert out == ["ok"] * 5, out                      # every line framed as if the C2 were not there
+    assert r.app.feed_override == 120.0, r.app.feed_override     # +10 +10 +10 -10
+    assert r.app.bad_lines == 0
+    close(r.status()["MPos"][:3], [x0, y0 - 3, z0], 0.05, "the program ran as written")
+    # a UTF-8 jog cancel (C2 85) ends a jog, a UTF-8 door byte (C2 84) does nothing
+    assert r.cmd("$J=G91 X20 F300") == ["ok"]
+    r.cycles(10)
+    r.send(b"\xc2\x84\xc2\x85")
+    r.cycles(3)
+    assert r.app.state == "Idle" and r.app.motion is None
+    # control bytes below 0x20 (and DEL) in a line are still refused, one error each
+    for bad in (b"G4\x01 P0", b"G4 P0\x7f", b"\x1bG4 P0"):
+        out = r.cmd(bad.decode("latin-1"))
+        assert len(out) == 1 and out[0].startswith("error:202 control byte"), (bad, out)
+    assert r.cmd("G4 P0") == ["ok"]
+    r.close()
+
+
+# ---------------------------------------------------------------------- jogs from power-up and $H
+def _pose_of(r):
+    """(R, p) of the pose the firmware commands (the servos follow it to their dead band)."""
+    return r.app.arm.fk(r.app.q_cmd)
+
+
+def _rot_deg(Ra, Rb):
+    import rigm
+    w = rigm.rot_error(Ra, Rb)
+    return (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) ** 0.5 * 180.0 / 3.141592653589793
+
+
+def _jog_each_axis(r, step_mm, step_deg):
+    """$J= every axis both ways from where the arm is: each lands on the step asked."""
+    import rotation
+    from kinematics import DEG
+    msgs = []
+    for k, axis in enumerate("XYZABC"):
+        for sign in (1, -1):
+            R0, p0 = _pose_of(r)
+            a = rotation.R_to_rpy(R0)
+            t = [p0[0], p0[1], p0[2], a[0] / DEG, a[1] / DEG, a[2] / DEG]
+            step = sign * (step_mm if k < 3 else step_deg)
+            t[k] += step
+            out = r.cmd("$J=G91 %s%g F600" % (axis, step))
+            assert out[-1] == "ok", (axis, step, out)
+            msgs += out[:-1]
+            r.wait_idle(10)
+            R1, p1 = _pose_of(r)
+            Rt = rotation.rpy_to_R(t[3] * DEG, t[4] * DEG, t[5] * DEG)
+            close(list(p1), t[:3], 2e-3, "%s%g: the tool point" % (axis, step))     # RIGM's 1e-3 mm
+            if k >= 3 or not [m for m in out if m.startswith("[MSG:jog from")]:
+                assert _rot_deg(R1, Rt) < 1e-3, (axis, step, _rot_deg(R1, Rt), out)   # held / turned as asked
+    return msgs
+
+
+def test_jogs_move_by_the_step_from_the_power_up_pose_and_from_home():
+    r = Rig("gc_jog_boot")                 # power-up at q = 0: the wrist singularity (q5 = 0)
+    assert r.status()["Sing"] == ["wrist"]
+    msgs = _jog_each_axis(r, 1.0, 2.0)
+    # what the jogs that left the singularity could not hold is said
+    assert [m for m in msgs if m.startswith("[MSG:jog from the wrist singularity: a joint move; ")], msgs
+    assert r.cmd("$H")[-1] == "ok"
+    r.wait_idle(30)
+    close(r.status()["Q"], [0.0, 0.0, 0.0, 0.0, 30.0, 0.0], 0.05, "$H ends in the ready pose")
+    assert "Sing" not in r.status()
+    msgs = _jog_each_axis(r, 5.0, 5.0)    # straight lines from there, nothing to say
+    assert msgs == [], msgs
+    r.close()
+
+
+def test_a_jog_that_cannot_leave_the_singularity_is_still_refused():
+    r = Rig("gc_jog_sing")
+    before = r.app.q_cmd
+    out = r.cmd("$J=G91 X500 F600")        # out of reach from anywhere
+    assert out[-1].startswith("error:15"), out
+    r.cycles(5)
+    assert r.app.q_cmd == before and r.app.queue == [] and r.app.motion is None
     r.close()
