@@ -2,11 +2,19 @@
 #
 # Runs on the board (host/bench_pico.py sends it to the emulated Pico's raw REPL): main.boot()
 # builds the real Board (PWM slices, the PIO encoder), then main.run() runs as it always does,
-# with its sleep and App.step / App.fast wrapped to time them. busy = the period minus the
-# time main.run slept: the control cycle, ten axis updates, the serial poll and any garbage
-# collection they triggered. Commands are fed between cycles, as if from the serial line.
-# Prints `LOAD case periods busy_mean busy_max step_med_us fast_med_us` per case and
-# `BENCH gc_collect us -1 - -` (one full collection of the booted firmware's heap).
+# with its sleep and App.step wrapped. busy = the period minus the sleep main.run asked for
+# (an oversleep counts as busy) and minus the wrapper's own time: the control cycle, ten axis
+# updates, the serial poll and any garbage collection they triggered. Commands are fed between cycles, as if from the serial
+# line. App.fast is timed only in every 4th period (TIMED), whose busy is not counted, so the
+# timing of 500 calls a second does not load the periods that are.
+# Prints per case
+#   LOAD case periods busy_mean busy_max step_med_us fast_med_us step_mean_us fast_mean_us
+#        plan_periods gc_periods worst_step_us worst_gc worst_plan fast_per_period
+# (plan_periods, gc_periods: the periods that checked line points, that collected garbage;
+# worst_*: the control cycle of the busiest period, and whether it collected or planned;
+# fast_per_period: axis updates per timed period, 10 unless long control cycles delay them)
+# and `BENCH gc_collect us -1 - -` (one full collection of the booted
+# firmware's heap).
 import gc
 
 import time
@@ -15,10 +23,26 @@ import main
 
 ticks_us = time.ticks_us
 diff = time.ticks_diff
+TIMED = 4
 
 
 class Done(Exception):
     pass
+
+
+class Acc:
+    """One case's figures (attributes: cheaper on a board than a dict's keys)."""
+
+    def __init__(self, setup):
+        self.slept = 0
+        self.k = 0
+        self.t = None
+        self.off = 0
+        self.setup = list(setup)
+        self.busy = []          # (busy us, step us, planned, collected) per counted period
+        self.fast = []
+        self.steps = []
+        self.timed_n = 0        # periods whose axis updates were timed
 
 
 def median(xs):
@@ -27,48 +51,66 @@ def median(xs):
 
 
 def case(name, setup, renew, state, periods, a, b):
-    """Run main.run until `periods` cycles in `state` were timed; print the LOAD line."""
-    acc = {"slept": 0, "k": 0, "t": None, "busy": [], "step": [], "fast": [], "setup": list(setup)}
+    """Run main.run until `periods` cycles in `state` were counted; print the LOAD line."""
+    acc = Acc(setup)
     step0 = a.step
     fast0 = a.fast
     sleep0 = main.sleep_us
 
     def sleep(us):
-        t0 = ticks_us()
+        acc.slept += us
         sleep0(us)
-        acc["slept"] += diff(ticks_us(), t0)
 
     def fast(dt):
         t0 = ticks_us()
         fast0(dt)
-        acc["fast"].append(diff(ticks_us(), t0))
+        acc.fast.append(diff(ticks_us(), t0))
 
     def step(dt):
         now = ticks_us()
-        k = acc["k"]
-        acc["k"] = k + 1
-        if acc["setup"] and a.state == "Idle":      # the setup, once the arm stands still
-            for c in acc["setup"]:
+        t_in = now
+        k = acc.k
+        acc.k = k + 1
+        free = gc.mem_free()
+        if acc.setup and a.state == "Idle":      # the setup, once the arm stands still
+            for c in acc.setup:
                 a.feed(c)
-            acc["setup"] = []
-        elif not acc["setup"]:
+            acc.setup = []
+        elif not acc.setup:
             for c in renew(a, k):
                 a.feed(c)
         measuring = a.state == state
-        if acc["t"] is not None and measuring:
-            acc["busy"].append(diff(now, acc["t"]) - acc["slept"])
-        acc["t"] = now
-        acc["slept"] = 0
+        timed = k % TIMED == TIMED - 1           # this period's axis updates are timed
+        collected = free > acc.free       # the heap gained since the last period began
+        acc.free = free
+        if acc.t is not None and measuring and not acc.timed:
+            acc.busy.append((diff(now, acc.t) - acc.slept - acc.own, acc.last, acc.planned,
+                             collected))
+        acc.t = now
+        acc.slept = 0
+        acc.timed = timed
+        a.fast = fast if timed and measuring else fast0
+        if timed and measuring:
+            acc.timed_n += 1
+        planned = a.job is not None
         t0 = ticks_us()
         step0(dt)
+        t1 = ticks_us()
+        acc.last = diff(t1, t0)
+        acc.planned = planned
         if measuring:
-            acc["step"].append(diff(ticks_us(), t0))
-        acc["off"] = 0 if measuring else acc.get("off", 0) + 1
-        if len(acc["busy"]) >= periods or k > 3000 or (acc["busy"] and acc["off"] > 25):
+            acc.steps.append(acc.last)
+        acc.off = 0 if measuring else acc.off + 1
+        if len(acc.busy) >= periods or k > 4000 or (acc.busy and acc.off > 25):
             raise Done()
+        acc.own = diff(t0, t_in) + diff(ticks_us(), t1)  # this wrapper's time: not the firmware's
 
+    acc.timed = False
+    acc.own = 0
+    acc.last = 0
+    acc.planned = False
+    acc.free = gc.mem_free()
     a.step = step
-    a.fast = fast
     main.sleep_us = sleep
     try:
         c = a.params.get("control", {})
@@ -80,11 +122,16 @@ def case(name, setup, renew, state, periods, a, b):
         a.fast = fast0
         main.sleep_us = sleep0
     period = 1000000 // a.params.get("control", {}).get("rate_hz", 50)
-    busy = acc["busy"]
-    mean = sum(busy) / len(busy) / period if busy else 0.0
-    peak = max(busy) / period if busy else 0.0
-    print("LOAD %s %d %.4f %.4f %d %d" % (name, len(busy), mean, peak, median(acc["step"]),
-                                          median(acc["fast"][-len(busy) * 10:])))
+    busy = [r[0] for r in acc.busy]
+    n = len(busy)
+    worst = max(acc.busy) if acc.busy else (0, 0, False, False)
+    fast = acc.fast
+    print("LOAD %s %d %.4f %.4f %d %d %d %d %d %d %d %d %d %.2f" % (
+        name, n, sum(busy) / n / period if n else 0.0, worst[0] / period,
+        median(acc.steps), median(fast), sum(acc.steps) // max(1, len(acc.steps)),
+        sum(fast) // max(1, len(fast)), sum(1 for r in acc.busy if r[2]),
+        sum(1 for r in acc.busy if r[3]), worst[1], worst[3], worst[2],
+        len(fast) / max(1, acc.timed_n)))
 
 
 a, b = main.boot()

@@ -3,15 +3,28 @@
 #   ax = from_params(board.motor, board.encoder, board.endstop, params)
 #   ax.home()                 # seek the end stop, back off, seek slowly, zero, park
 #   ax.move(15.0)             # mm; ValueError outside the soft limits (joints[1] min/max)
-#   ax.update(0.001)          # from the control loop, every dt seconds
-#   ax.position, ax.state, ax.fault
+#   ax.update(0.002)          # from the control loop, every dt seconds
+#   ax.position, ax.setpoint, ax.sp_vel, ax.effort, ax.state, ax.fault
 # A trapezoidal setpoint generator (max_speed_mm_s, max_accel_mm_s2) feeds a PID position
 # loop with velocity feed-forward; the integrator is clamped (i_limit) and frozen while the
 # output saturates against it (anti-windup). Idle, the loop keeps holding the position.
 # Stall: effort >= stall_effort while the encoder moves fewer than stall_counts for
 # stall_time_ms -> fault, motor off. mm = counts / (counts_per_motor_rev * gear_ratio / lead).
-# update() works on floats and ints it already holds: no lists, dicts or strings per call.
-from ramp import stop_speed
+#
+# update() runs 500 times a second on a board without an FPU, where each float operation is a
+# heap allocation (~1000 cycles on an RP2040): it works in integers (small ints allocate
+# nothing), the gains and limits turned into fixed point once, at construction:
+#   position    encoder counts (p), and the setpoint and target in 2^-16 count (_FINE)
+#   speeds      the setpoint's in 2^-10 fine unit per us (_VEL), the measured one in
+#               counts * 2^-20 per us (_MEAS); time in whole us
+#   effort      the signed H-bridge duty, 65535 = full supply (motor.drive_u16)
+#   x * gain    (x * G) >> s with G / 2^s the gain (_fixed): products stay below 2^30, a
+#               small int on a 32-bit port, for errors up to ~1 mm and speeds up to vmax
+# The mm / mm/s / effort attributes are refreshed only when their integer changes; at rest
+# an update allocates only dt's conversion to us.
+from math import ceil, floor
+
+from ramp import stop_speed_int
 
 from compat import const
 
@@ -28,30 +41,63 @@ _H_BACK = const(2)     # back off after the fast hit
 _H_SLOW = const(3)     # slow toward the switch: this edge is the reference
 _H_PARK = const(4)     # to the park position
 
+_FINE = const(16)      # setpoint, target: counts * 2^16
+_VEL = const(10)       # setpoint speed: fine units * 2^-10 per us; a step is (v * us) >> _VEL
+_MEAS = const(20)      # measured speed: counts * 2^-20 per us (= setpoint speed >> 6)
+_ERR = const(8)        # position error for the loop: counts * 2^-8 (= fine >> 8)
+_ACC = const(12)       # acceleration: speed units per us * 2^12
+_INT = const(12)       # integrator: duty * 2^12
+_IDT = const(10)       # the integrator's input: (error * us) >> _IDT
+_DUTY = 65535.0        # duty of effort 1.0
+_SMALL = 1 << 30       # a 32-bit port's small ints: |x| < 2^30
+
+
+def _fixed(g, xmax):
+    """(G, s): the gain g as G / 2^s, as precise as an x up to xmax allows: |G| xmax < 2^30."""
+    if g == 0.0:
+        return 0, 0
+    s = 0
+    while s < 40 and abs(g) * (1 << (s + 1)) * xmax < _SMALL:
+        s += 1
+    return int(round(g * (1 << s))), s
+
+
+class _ByEffort:
+    """drive_u16() and duty for a motor that has only drive(effort) and coast()."""
+
+    def __init__(self, motor):
+        self.m = motor
+        self.duty = 0
+
+    def drive_u16(self, d):
+        self.duty = d
+        self.m.drive(d / _DUTY)
+
+    def coast(self):
+        self.duty = 0
+        self.m.coast()
+
 
 class Axis:
-    """Closed-loop l2. motor: drive(effort -1..1)/coast(); encoder: count(); endstop: closed()."""
+    """Closed-loop l2. motor: drive_u16(duty -65535..65535) (or drive(effort -1..1)) and
+    coast(); encoder: count(); endstop: closed()."""
 
     def __init__(self, motor, encoder, endstop, cfg, lo, hi):
+        if not hasattr(motor, "drive_u16"):
+            motor = _ByEffort(motor)
         self.motor = motor
         self.encoder = encoder
         self.endstop = endstop
+        self._count = encoder.count           # bound once: no lookup per update
         self.lo = float(lo)
         self.hi = float(hi)
-        self.cpm = cfg["counts_per_motor_rev"] * cfg["gear_ratio"] / cfg["lead_mm_per_rev"]
+        cpm = cfg["counts_per_motor_rev"] * cfg["gear_ratio"] / cfg["lead_mm_per_rev"]
+        self.cpm = cpm
         self.vmax = float(cfg["max_speed_mm_s"])
         self.amax = float(cfg["max_accel_mm_s2"])
-        self.kp = float(cfg["kp"])
-        self.ki = float(cfg["ki"])
-        self.kd = float(cfg["kd"])
-        self.kff = float(cfg["kff"])
         self.umax = float(cfg["max_effort"])
-        self.ilim = float(cfg["i_limit"])
-        self.u0 = float(cfg["deadband_effort"])
         self.band = float(cfg["in_position_mm"])
         self.stall_s = cfg["stall_time_ms"] / 1000.0
-        self.stall_u = float(cfg["stall_effort"])
-        self.stall_n = int(cfg["stall_counts"])
         self.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
         self.hfast = float(cfg["home_speed_mm_s"])
         self.hslow = float(cfg["home_slow_mm_s"])
@@ -60,28 +106,58 @@ class Axis:
         self.htime = float(cfg["home_timeout_s"])
         self._htime_us = int(self.htime * 1000000.0 + 0.5)
         self.htravel = float(cfg["home_travel_mm"])
+        # the fixed-point forms (units in the module comment)
+        self._fpm = cpm * (1 << _FINE)                  # fine units per mm
+        self._vpm = cpm * (1 << (_FINE + _VEL)) / 1e6   # speed units per mm/s
+        self._vm = int(self.vmax * self._vpm)           # rounded down: never above vmax
+        self._acc = int(self.amax * self._vpm / 1e6 * (1 << _ACC))
+        self._jfast = int(self.hfast * self._vpm)
+        self._jslow = int(self.hslow * self._vpm)
+        self._um = int(self.umax * _DUTY)
+        self._u0 = int(float(cfg["deadband_effort"]) * _DUTY + 0.5)
+        self._ilim = int(float(cfg["i_limit"]) * _DUTY * (1 << _INT))
+        self._band = int(self.band * cpm * (1 << _ERR))
+        self._stall_u = int(float(cfg["stall_effort"]) * _DUTY + 0.5)
+        self._stall_n = int(cfg["stall_counts"])
+        self._stall_us = int(cfg["stall_time_ms"]) * 1000
+        emax = int(cpm * (1 << _ERR)) + 1                # errors up to 1 mm
+        vmeas = (self._vm >> (_FINE + _VEL - _MEAS)) * 2 + 1    # measured speeds
+        e_mm = 1.0 / (cpm * (1 << _ERR))                 # mm per error unit
+        m_mms = 1e6 / (cpm * (1 << _MEAS))               # mm/s per measured speed unit
+        self._kp, self._kp_s = _fixed(float(cfg["kp"]) * _DUTY * e_mm, emax)
+        kd = float(cfg["kd"]) * _DUTY * m_mms
+        self._kd, self._kd_s = _fixed(kd, vmeas)
+        # feed-forward and the setpoint's side of the D term share their input
+        self._kw, self._kw_s = _fixed(float(cfg["kff"]) * _DUTY * m_mms + kd, vmeas)
+        # integ += ki e dt: ((e * us) >> _IDT) duty * 2^_INT per unit
+        self._ki, self._ki_s = _fixed(float(cfg["ki"]) * _DUTY * (1 << _INT) * e_mm
+                                      * (1 << _IDT) / 1e6, emax * 2000 >> _IDT)
         # beyond these the carriage is where no command sent it: an overrun fault
-        self._lo_x = min(self.lo, self.hpos) - 1.0
-        self._hi_x = max(self.hi, self.hpos) + 1.0
+        # (in counts: p < ceil(x) is p < x for an integer p)
+        self._plo = ceil((min(self.lo, self.hpos) - 1.0) * cpm)
+        self._phi = floor((max(self.hi, self.hpos) + 1.0) * cpm)
         self.c0 = encoder.count()      # count at 0 mm (a guess until homed)
         self.homed = False
         self.state = OFF
         self.fault = None
         self.position = 0.0            # mm, measured
-        self.velocity = 0.0            # mm/s, measured (filtered)
         self.setpoint = 0.0            # mm, where the generator is now
         self.sp_vel = 0.0              # mm/s of the setpoint
         self.target = 0.0              # mm, where the generator is going
-        self.effort = 0.0
-        self.integ = 0.0               # integrator, in effort units
-        self._jog = 0.0                # velocity mode speed (homing), 0 = position mode
-        # s pushing hard without moving: a float sum, but reset whenever the encoder moves and
-        # never past stall_s (0.25 s), where its step is thousands of ulps (docs/float32.md)
-        self._stall_t = 0.0
+        self.effort = 0.0              # the last drive, -1..1
+        self._c = self.c0              # last count
+        self._p = 0                    # counts from 0 mm
+        self._sp = 0                   # setpoint, fine units
+        self._tg = 0                   # target, fine units
+        self._v = 0                    # setpoint speed
+        self._vel = 0                  # measured speed (filtered)
+        self._i = 0                    # integrator, duty * 2^_INT
+        self._jog = 0                  # velocity mode speed (homing), 0 = position mode
+        self._stall_t = 0              # us pushing hard without moving
+        self._still = None             # the duty held while nothing changes (update())
         self._stall_c = 0
-        self._count = self.c0
         self._phase = 0
-        self._ht = 0              # us since homing started
+        self._ht = 0                   # us since homing started
         self._hstart = 0.0
         self._read()
         self.motor.coast()
@@ -102,8 +178,8 @@ class Axis:
         self.check(mm)
         if self.state == OFF:
             self._hold_here()
-        self.target = float(mm)
-        self._jog = 0.0
+        self._aim(mm)
+        self._jog = 0
         self.state = MOVE
 
     def stop(self):
@@ -111,10 +187,11 @@ class Axis:
         if self.state in (MOVE, HOME):
             v = self.sp_vel
             d = v * v / (2.0 * self.amax)
-            self.target = self.setpoint + (d if v > 0 else -d)
+            t = self.setpoint + (d if v > 0 else -d)
             if self.homed:
-                self.target = min(self.hi, max(self.lo, self.target))
-            self._jog = 0.0
+                t = min(self.hi, max(self.lo, t))
+            self._aim(t)
+            self._jog = 0
             self.state = MOVE
 
     def home(self):
@@ -128,15 +205,14 @@ class Axis:
         self.state = HOME
         if self.endstop.closed():
             self._phase = _H_CLEAR
-            self._jog = -self.hdir * self.hslow
+            self._jog = self._jslow if self.hdir < 0 else -self._jslow
         else:
             self._phase = _H_SEEK
-            self._jog = self.hdir * self.hfast
+            self._jog = self._jfast if self.hdir > 0 else -self._jfast
 
     def set_position(self, mm):
         """Declare the present position to be mm (no end stop involved) and count as homed."""
-        self.c0 = self._count - int(round(mm * self.cpm))
-        self._read()
+        self._rezero(int(round(mm * self.cpm)))
         self.homed = True
         if self.state != OFF and self.state != FAULT:
             self._hold_here()
@@ -150,8 +226,7 @@ class Axis:
 
     def off(self):
         """Motor off (coasting). The lead screw keeps the carriage; nothing holds it actively."""
-        self.motor.coast()
-        self.effort = 0.0
+        self._coast()
         if self.state != FAULT:
             self.state = OFF
 
@@ -170,62 +245,54 @@ class Axis:
 
     # ------------------------------------------------------------------ internals
     def _read(self):
-        c = self.encoder.count()
-        self._count = c
-        self.position = (c - self.c0) / self.cpm
-        return c
+        c = self._count()
+        self._c = c
+        self._p = c - self.c0
+        self.position = self._p / self.cpm
+
+    def _rezero(self, at):
+        """Make the present count read `at` counts (the setpoint moves with the scale)."""
+        self._read()
+        c0 = self._c - at
+        self._sp -= (c0 - self.c0) << _FINE
+        self.c0 = c0
+        self._read()
+        self.setpoint = self._sp / self._fpm
+        self._still = None
+
+    def _aim(self, mm):
+        self.target = float(mm)
+        self._tg = int(round(mm * self._fpm))
+        self._still = None
 
     def _hold_here(self):
+        self._sp = self._p << _FINE
+        self._tg = self._sp
         self.setpoint = self.position
         self.target = self.position
+        self._v = 0
         self.sp_vel = 0.0
-        self.integ = 0.0
-        self._jog = 0.0
-        self._stall_t = 0.0
-        self._stall_c = self._count
+        self._i = 0
+        self._jog = 0
+        self._stall_t = 0
+        self._stall_c = self._c
+        self._still = None
 
-    def _trip(self, why):
+    def _coast(self):
         self.motor.coast()
         self.effort = 0.0
+        self._still = None
+
+    def _trip(self, why):
+        self._coast()
         self.fault = why
         self.state = FAULT
+        self._v = 0
         self.sp_vel = 0.0
-        self._jog = 0.0
+        self._jog = 0
 
-    def _generate(self, dt):
-        """Advance the setpoint one step: trapezoid to target, or constant jog speed."""
-        a = self.amax
-        v = self.sp_vel
-        adt = a * dt
-        if self._jog != 0.0:
-            want = self._jog
-        else:
-            d = self.target - self.setpoint
-            if d == 0.0 and v == 0.0:
-                return
-            ad = d if d > 0 else -d
-            vs = stop_speed(ad, adt, dt)    # the fastest speed that still lands on target
-            if vs > self.vmax:
-                vs = self.vmax
-            want = vs if d > 0 else -vs
-            if ad <= adt * dt and (v if v > 0 else -v) <= adt:
-                self.setpoint = self.target
-                self.sp_vel = 0.0
-                return
-        dv = want - v
-        if dv > adt:
-            dv = adt
-        elif dv < -adt:
-            dv = -adt
-        v += dv
-        self.sp_vel = v
-        sp = self.setpoint + v * dt
-        if self._jog == 0.0 and -adt <= v <= adt and (sp - self.target) * (1.0 if v > 0 else -1.0) >= 0.0:
-            sp = self.target          # round-off on the last step: land, never pass
-        self.setpoint = sp
-
-    def _home_step(self, dt):
-        self._ht += int(dt * 1000000.0 + 0.5)
+    def _home_step(self, us):
+        self._ht += us
         if self._ht > self._htime_us:
             self._trip("homing timed out after %g s" % self.htime)
             return
@@ -234,91 +301,216 @@ class Axis:
         if ph == _H_CLEAR:
             if not closed and abs(self.position - self._hstart) >= self.hback:
                 self._phase = _H_SLOW
-                self._jog = self.hdir * self.hslow
+                self._jog = self._jslow if self.hdir > 0 else -self._jslow
         elif ph == _H_SEEK:
             if closed:
                 self._phase = _H_BACK
-                self._jog = 0.0
-                self.target = self.position - self.hdir * self.hback
+                self._jog = 0
+                self._aim(self.position - self.hdir * self.hback)
                 self._hstart = self.position
             elif abs(self.position - self._hstart) > self.htravel:
                 self._trip("homing: no end stop within %g mm" % self.htravel)
         elif ph == _H_BACK:
-            if self.sp_vel == 0.0 and self.setpoint == self.target and not closed:
+            if self._v == 0 and self._sp == self._tg and not closed:
                 self._phase = _H_SLOW
-                self._jog = self.hdir * self.hslow
+                self._jog = self._jslow if self.hdir > 0 else -self._jslow
         elif ph == _H_SLOW:
             if closed:
                 # this count is the end stop: re-zero so that it reads endstop_mm
-                self.c0 = self._count - int(round(self.hpos * self.cpm))
-                shift = self.position
-                self._read()
-                shift = self.position - shift
-                self.setpoint += shift
+                self._rezero(int(round(self.hpos * self.cpm)))
                 self.homed = True
-                self._jog = 0.0
-                park = self.hpos - self.hdir * self.hback
-                self.target = min(self.hi, max(self.lo, park))
+                self._jog = 0
+                self._aim(min(self.hi, max(self.lo, self.hpos - self.hdir * self.hback)))
                 self._phase = _H_PARK
             elif abs(self.position - self._hstart) > self.htravel:
                 self._trip("homing: no end stop within %g mm" % self.htravel)
         elif ph == _H_PARK:
-            if self.sp_vel == 0.0 and self.setpoint == self.target:
+            if self._v == 0 and self._sp == self._tg:
                 self.state = MOVE       # settles in update() like any move
 
     def update(self, dt):
         """One control period of dt seconds: read, generate, control, check, drive."""
-        last = self.position
-        c = self._read()
-        v = (self.position - last) / dt
-        self.velocity += 0.3 * (v - self.velocity)
+        c = self._count()
+        p = c - self.c0
+        held = self._still
+        if held is not None and p == self._p and self.motor.duty == held:
+            return                  # holding still: the same inputs would give the same duty
+        us = round(dt * 1000000.0) or 1
+        dp = p - self._p
+        if dp:
+            self._c = c
+            self._p = p
+            self.position = p / self.cpm
+        vel = self._vel
+        x = ((dp << _MEAS) // us - vel) * 3             # filtered: 0.3 of the news, rounded
+        vel += (x + 9) // 10 if x > 0 else x // 10      # away from 0 so that it gets there
+        self._vel = vel
         st = self.state
-        if st == OFF or st == FAULT:
-            return
-        if st == HOME:
-            self._home_step(dt)
+        if st != IDLE and st != MOVE:
+            if st != HOME:          # off or fault
+                self._still = None
+                return
+            self._home_step(us)
             if self.state == FAULT:
                 return
-        self._generate(dt)
-        if self.state == MOVE and self.setpoint == self.target and self.sp_vel == 0.0:
-            self.state = IDLE
-        e = self.setpoint - self.position
-        if self.homed and st != HOME and (self.position < self._lo_x or self.position > self._hi_x):
+            p = self._p             # (it may have re-zeroed)
+        sp = self._sp
+        v = self._v
+        if st != IDLE:              # (idle: the setpoint stands on the target)
+            # -- the setpoint: trapezoid to the target, or the constant jog speed (inline:
+            # a method call costs about as much as this whole step on an RP2040)
+            sp0 = sp
+            v0 = v
+            jog = self._jog
+            tg = self._tg
+            adt = (self._acc * us) >> _ACC or 1         # speed change allowed this step
+            want = jog
+            if not jog:
+                d = tg - sp
+                if not d and not v:
+                    want = None
+                else:
+                    ad = d if d > 0 else -d
+                    q = (adt * us + (1 << _VEL) - 1) >> _VEL    # what a step at adt covers
+                    if ad <= q and -adt <= v <= adt:
+                        sp = tg                         # lands
+                        v = 0
+                        want = None
+                    else:
+                        vm = self._vm
+                        m = vm // adt + 1               # braking from vm takes < m steps
+                        if ad >= q * (m * (m + 1) >> 1):
+                            vs = vm
+                        else:
+                            vs = stop_speed_int(ad, adt, q, us, _VEL)
+                            if vs > vm:
+                                vs = vm
+                        want = vs if d > 0 else -vs
+            if want is not None:
+                dv = want - v
+                if dv > adt:
+                    dv = adt
+                elif dv < -adt:
+                    dv = -adt
+                v += dv
+                if v >= 0:                              # steps rounded toward 0: never past
+                    sp += (v * us) >> _VEL
+                else:
+                    sp -= (-v * us) >> _VEL
+                if not jog and -adt <= v <= adt and (sp >= tg if v > 0 else sp <= tg):
+                    sp = tg                             # the last step: land, never pass
+            if sp != sp0:
+                self._sp = sp
+                self.setpoint = self.target if sp == tg else sp / self._fpm
+            if v != v0:
+                self._v = v
+                self.sp_vel = v / self._vpm
+            if sp == tg and not v and self.state == MOVE:
+                self.setpoint = self.target             # (a move shorter than a fine unit)
+                self.state = IDLE
+        # ---- the loop
+        if (p < self._plo or p > self._phi) and self.homed and st != HOME:
             self._trip("l2 at %.3g mm, beyond the soft limits" % self.position)
             return
-        u = self.kff * self.sp_vel + self.kp * e + self.integ + self.kd * (self.sp_vel - self.velocity)
-        moving = self.sp_vel != 0.0
-        if self.u0 > 0.0 and (moving or (e if e > 0 else -e) > self.band):
-            ref = self.sp_vel if moving else e
-            u += self.u0 if ref > 0 else -self.u0
-        umax = self.umax
-        sat = u > umax or u < -umax
-        if u > umax:
-            u = umax
-        elif u < -umax:
-            u = -umax
+        e = (sp - (p << _FINE)) >> (_FINE - _ERR)
+        ae = e if e > 0 else -e
+        u = ((e * self._kp) >> self._kp_s) + (self._i >> _INT) - ((vel * self._kd) >> self._kd_s)
+        if v:
+            u += ((v >> (_FINE + _VEL - _MEAS)) * self._kw) >> self._kw_s    # kff + kd
+        band = self._band
+        u0 = self._u0
+        if u0 and (v or ae > band):
+            if (v if v else e) > 0:
+                u += u0
+            else:
+                u -= u0
+        um = self._um
+        sat = u > um or u < -um
+        if u > um:
+            u = um
+        elif u < -um:
+            u = -um
         # integrate unless it would push further into saturation; hold still inside the band
-        if not (self.state == IDLE and (e if e > 0 else -e) <= self.band):
-            if not sat or (u > 0) != (e > 0):
-                self.integ += self.ki * e * dt
-                if self.integ > self.ilim:
-                    self.integ = self.ilim
-                elif self.integ < -self.ilim:
-                    self.integ = -self.ilim
-        self.effort = u
+        frozen = ae <= band and self.state == IDLE
+        if not frozen and (not sat or (u > 0) != (e > 0)):
+            i = self._i + ((((e * us) >> _IDT) * self._ki) >> self._ki_s)
+            lim = self._ilim
+            if i > lim:
+                i = lim
+            elif i < -lim:
+                i = -lim
+            self._i = i
         # stall: pushing hard with the encoder standing still
-        au = u if u > 0 else -u
         dc = c - self._stall_c
-        if dc >= self.stall_n or dc <= -self.stall_n or au < self.stall_u:
-            self._stall_t = 0.0
+        n = self._stall_n
+        weak = (u if u > 0 else -u) < self._stall_u
+        if weak or dc >= n or dc <= -n:
+            self._stall_t = 0
             self._stall_c = c
         else:
-            self._stall_t += dt
-            if self._stall_t >= self.stall_s:
+            self._stall_t += us
+            if self._stall_t >= self._stall_us:
                 self._trip("stall: effort %.2g for %d ms and the encoder did not move"
-                           % (u, int(self.stall_s * 1000)))
+                           % (u / _DUTY, self._stall_us // 1000))
                 return
-        self.motor.drive(u)
+        m = self.motor
+        if u != m.duty:             # (an unchanged duty is on the wire already)
+            self.effort = u / _DUTY
+            m.drive_u16(u)
+        # nothing moved, nothing integrates, nothing counts: the next update would do the same
+        self._still = u if frozen and weak and not dp and not vel else None
+
+    def _generate(self, sp, v, us):
+        """(setpoint, speed) one step of us later: trapezoid to the target, or the jog speed."""
+        sp0 = sp
+        v0 = v
+        jog = self._jog
+        tg = self._tg
+        adt = (self._acc * us) >> _ACC or 1             # speed change allowed this step
+        want = jog
+        if not jog:
+            d = tg - sp
+            if not d and not v:
+                return sp, v
+            ad = d if d > 0 else -d
+            q = (adt * us + (1 << _VEL) - 1) >> _VEL    # fine units a step at adt covers
+            if ad <= q and -adt <= v <= adt:
+                sp = tg                                 # lands
+                v = 0
+                want = None
+            else:
+                vm = self._vm
+                m = vm // adt + 1                       # braking from vm takes < m steps
+                if ad >= q * (m * (m + 1) >> 1):
+                    vs = vm
+                else:
+                    vs = stop_speed_int(ad, adt, q, us, _VEL)
+                    if vs > vm:
+                        vs = vm
+                want = vs if d > 0 else -vs
+        if want is not None:
+            dv = want - v
+            if dv > adt:
+                dv = adt
+            elif dv < -adt:
+                dv = -adt
+            v += dv
+            if v >= 0:                                  # steps rounded toward 0: never past
+                sp += (v * us) >> _VEL
+            else:
+                sp -= (-v * us) >> _VEL
+            if not jog and -adt <= v <= adt and (sp >= tg if v > 0 else sp <= tg):
+                sp = tg                                 # the last step: land, never pass
+        if sp != sp0:
+            self._sp = sp
+            self.setpoint = self.target if sp == tg else sp / self._fpm
+        if v != v0:
+            self._v = v
+            self.sp_vel = v / self._vpm
+        if sp == tg and not v and self.state == MOVE:
+            self.setpoint = self.target                 # (a move shorter than a fine unit)
+            self.state = IDLE
+        return sp, v
 
 
 def from_params(motor, encoder, endstop, p):

@@ -3,12 +3,15 @@
 #   b = Board(params)                 # pin map from params["boards"][detect()]
 #   b.servo_pwm["q3"]                 # machine.PWM at 50 Hz for servo.Servo
 #   b.motor.drive(-0.4)               # signed effort -1..1 to the H-bridge
+#   b.motor.drive_u16(-26214)         # the same as a signed duty (65535 = full supply)
 #   b.encoder.count()                 # signed quadrature count (x4), never loses an edge
 #   b.endstop.closed(), b.estop_pressed()
 # Everything else receives these objects and never imports machine. rp2: the encoder is a
 # PIO state machine (QuadPIO); esp32: machine.Encoder (PCNT) where the MicroPython has it,
 # else pin IRQs (QuadIRQ, with a warning: soft IRQs drop edges at speed).
 # Under CPython or the unix port, sim/ on the path supplies machine and rp2 (sim/machine.py).
+from array import array
+
 import machine
 
 try:
@@ -44,8 +47,11 @@ def servo_pwm(gpio):
 class HBridge:
     """Two-input H-bridge (DRV8833, L9110S): IN1 = PWM forward, IN2 = PWM reverse (fast decay).
 
-    drive(effort): effort in [-1, 1], the signed fraction of supply voltage. invert swaps
-    the direction for a motor wired the other way round.
+    drive(effort): effort in [-1, 1], the signed fraction of supply voltage; drive_u16(duty):
+    the same in integers, duty in [-65535, 65535] (what the position loop sends: no floats).
+    `duty` is the signed duty sent last. invert swaps the direction for a motor wired the
+    other way round. Only the input that drives is written, and the other one when it
+    stops driving.
     """
 
     def __init__(self, in1, in2, freq, invert=False):
@@ -54,29 +60,41 @@ class HBridge:
         self.a.freq(freq)
         self.b.freq(freq)
         self.sign = -1 if invert else 1
-        self.effort = 0.0
+        # the inputs by direction of the duty: forward, reverse
+        self._f, self._r = (self.b, self.a) if invert else (self.a, self.b)
         self.coast()
 
     def drive(self, effort):
         if not -1.0 <= effort <= 1.0:
             raise ValueError("motor effort %r is outside [-1, 1]" % effort)
-        self.effort = effort
-        e = effort * self.sign
-        d = int(abs(e) * 65535.0 + 0.5)
-        if e >= 0:
-            self.b.duty_u16(0)
-            self.a.duty_u16(d)
+        d = int(abs(effort) * 65535.0 + 0.5)
+        self.drive_u16(d if effort >= 0 else -d)
+
+    def drive_u16(self, duty):
+        if duty >= 0:
+            if duty > 65535:
+                raise ValueError("motor duty %d is outside [-65535, 65535]" % duty)
+            if self._on is not self._f:
+                self._r.duty_u16(0)
+                self._on = self._f
+            self._f.duty_u16(duty)
         else:
-            self.a.duty_u16(0)
-            self.b.duty_u16(d)
+            if duty < -65535:
+                raise ValueError("motor duty %d is outside [-65535, 65535]" % duty)
+            if self._on is not self._r:
+                self._f.duty_u16(0)
+                self._on = self._r
+            self._r.duty_u16(-duty)
+        self.duty = duty
 
     def coast(self):
-        self.effort = 0.0
+        self.duty = 0
+        self._on = None           # the input that may be non-zero: None = both may be
         self.a.duty_u16(0)
         self.b.duty_u16(0)
 
     def brake(self):
-        self.effort = 0.0
+        self.coast()
         self.a.duty_u16(65535)
         self.b.duty_u16(65535)
 
@@ -84,7 +102,10 @@ class HBridge:
 
 
 class PwmDir:
-    """PWM + direction H-bridge (DRV8838 PH/EN, Cytron; TB6612 with dir2 = the inverted AIN2)."""
+    """PWM + direction H-bridge (DRV8838 PH/EN, Cytron; TB6612 with dir2 = the inverted AIN2).
+
+    drive(effort), drive_u16(duty) and `duty` as HBridge's; the direction pins and the PWM
+    are written only when they change."""
 
     def __init__(self, pwm, dir, freq, dir2=None, invert=False):
         self.p = machine.PWM(machine.Pin(pwm))
@@ -92,22 +113,35 @@ class PwmDir:
         self.d = machine.Pin(dir, machine.Pin.OUT, value=0)
         self.d2 = machine.Pin(dir2, machine.Pin.OUT, value=1) if dir2 is not None else None
         self.sign = -1 if invert else 1
-        self.effort = 0.0
+        self._fwd = 0             # the level on dir now
         self.coast()
 
     def drive(self, effort):
         if not -1.0 <= effort <= 1.0:
             raise ValueError("motor effort %r is outside [-1, 1]" % effort)
-        self.effort = effort
-        e = effort * self.sign
-        fwd = 1 if e >= 0 else 0
-        self.d.value(fwd)
-        if self.d2 is not None:
-            self.d2.value(1 - fwd)
-        self.p.duty_u16(int(abs(e) * 65535.0 + 0.5))
+        d = int(abs(effort) * 65535.0 + 0.5)
+        self.drive_u16(d if effort >= 0 else -d)
+
+    def drive_u16(self, duty):
+        if not -65535 <= duty <= 65535:
+            raise ValueError("motor duty %r is outside [-65535, 65535]" % duty)
+        self.duty = duty
+        d = duty * self.sign
+        fwd = 1 if d >= 0 else 0
+        if fwd != self._fwd:
+            self.d.value(fwd)
+            if self.d2 is not None:
+                self.d2.value(1 - fwd)
+            self._fwd = fwd
+        if d < 0:
+            d = -d
+        if d != self._p:
+            self.p.duty_u16(d)
+            self._p = d
 
     def coast(self):
-        self.effort = 0.0
+        self.duty = 0
+        self._p = 0
         self.p.duty_u16(0)
 
     brake = coast
@@ -189,27 +223,26 @@ class QuadPIO:
         self.sm = sm
         self.sign = -1 if invert else 1
         self._raw = OFFSET
-        self._zero = 0
-
-    def raw(self):
-        sm = self.sm
-        n = sm.rx_fifo()
-        v = self._raw
-        if n:
-            for _ in range(n):
-                v = sm.get()
-            if n >= 4:          # it was full of old values: the next one was pushed just now
-                v = sm.get()
-            self._raw = v
-        return (v - OFFSET) * self.sign
+        self._base = OFFSET       # the raw value of count 0
+        # count(): a buffer for each FIFO level (read in one call), preallocated
+        self._bufs = (None, array("I", [0]), array("I", [0, 0]), array("I", [0, 0, 0]),
+                      array("I", [0, 0, 0, 0, 0]))
 
     def count(self):
         """Signed count since construction or the last zero() (4 per encoder cycle)."""
-        return self.raw() - self._zero
+        sm = self.sm
+        n = sm.rx_fifo()
+        if n:
+            # one get() reads them all; a full FIFO held old values, so five words are read:
+            # the fifth was pushed as soon as the first left (a few PIO cycles)
+            b = self._bufs[n]
+            sm.get(b)
+            self._raw = b[-1]
+        return (self._raw - self._base) * self.sign
 
     def zero(self, at=0):
         """Make the present position count `at`."""
-        self._zero = self.raw() - at
+        self._base += (self.count() - at) * self.sign
 
 
 class QuadPCNT:

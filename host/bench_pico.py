@@ -27,7 +27,9 @@ BEGIN, END = "<!-- bench-pico:begin -->", "<!-- bench-pico:end -->"
 SCRIPTS = ("fw_kinematics.py", "fw_motion.py")
 CASES = 30                      # random cases per benchmark (1000 / 300 on the PC)
 JOGS = 10                       # jog cases (200 on the PC: 400 Jog objects fill a Pico's heap)
-TARGET_LOAD = 0.60              # of each period, so a real Pico's flash stalls leave margin
+TARGET_LOAD = 0.60              # of each period, mean, so a real Pico's flash stalls leave margin
+RATE_HZ = 50                    # control.rate_hz and axis_rate_hz of shared_params.json, which
+AXIS_PER_PERIOD = 10            # bench/pico_load.py runs main.run at
 CYC_PER_US = HZ // 1_000_000
 log = logging.getLogger("robotworks.bench_pico")
 
@@ -92,14 +94,34 @@ def parse_bench(out: str) -> list[dict]:
 
 
 def parse_load(out: str) -> list[dict]:
+    """The LOAD lines of bench/pico_load.py (µs on the board -> cycles)."""
     cases = []
     for line in out.splitlines():
         p = line.split()
-        if len(p) == 7 and p[0] == "LOAD":
+        if len(p) == 15 and p[0] == "LOAD":
             cases.append({"case": p[1], "periods": int(p[2]), "mean": float(p[3]),
                           "max": float(p[4]), "step_cycles": int(p[5]) * CYC_PER_US,
-                          "fast_cycles": int(p[6]) * CYC_PER_US})
+                          "fast_cycles": int(p[6]) * CYC_PER_US,
+                          "step_mean_cycles": int(p[7]) * CYC_PER_US,
+                          "fast_mean_cycles": int(p[8]) * CYC_PER_US,
+                          "plan_periods": int(p[9]), "gc_periods": int(p[10]),
+                          "worst_step_cycles": int(p[11]) * CYC_PER_US,
+                          "worst_gc": p[12] == "1", "worst_plan": p[13] == "1",
+                          "fast_per_period": float(p[14])})
     return cases
+
+
+def needed(case: dict, gc_cycles: int, updates: int = AXIS_PER_PERIOD) -> float:
+    """The share of a period the firmware needs to keep both rates: the mean control cycle,
+    `updates` axis updates at their mean and the collections' share. Above the measured
+    busy when long control cycles delay axis updates (main.run does not catch up)."""
+    period = HZ // RATE_HZ
+    gc_share = case["gc_periods"] * gc_cycles / max(1, case["periods"])
+    return (case["step_mean_cycles"] + updates * case["fast_mean_cycles"] + gc_share) / period
+
+
+def _n(x: int) -> str:
+    return f"{x:,}".replace(",", " ")
 
 
 def table(result: dict) -> str:
@@ -108,15 +130,30 @@ def table(result: dict) -> str:
         alloc = r["alloc"] if r["alloc"] >= 0 else ""
         lines.append(f"| {r['name']} | {r['cycles']:,} | {r['cycles'] / CYC_PER_US:,.1f} | {alloc} |"
                      .replace(",", " "))
-    lines += ["", "| firmware load (main.run) | periods | mean busy | worst period | "
-              f"target | met | control cycle, cycles | axis update, cycles |",
-              "|---|---:|---:|---:|---:|---|---:|---:|"]
+    gc_cycles = next((r["cycles"] for r in result["rows"] if r["name"] == "gc_collect"), 0)
+    lines += ["", "| firmware load (main.run) | periods | mean busy | needed | worst period | target | "
+              "met | control cycle, cycles (median / mean) | axis update, cycles (median / mean) | "
+              "axis updates per period | periods planning / collecting | worst period's control "
+              "cycle |",
+              "|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---|"]
     for c in result["load"]:
-        met = "yes" if c["max"] <= TARGET_LOAD else "no"
-        lines.append(f"| {c['case']} | {c['periods']} | {c['mean']:.1%} | {c['max']:.1%} | "
-                     f"{TARGET_LOAD:.0%} | {met} | {c['step_cycles']:,} | {c['fast_cycles']:,} |"
-                     .replace(",", " "))
+        need = needed(c, gc_cycles)
+        met = "yes" if max(c["mean"], need) <= TARGET_LOAD else "no"
+        what = [w for w, on in (("collected", c["worst_gc"]), ("planned", c["worst_plan"])) if on]
+        lines.append(f"| {c['case']} | {c['periods']} | {c['mean']:.1%} | {need:.1%} | "
+                     f"{c['max']:.1%} | {TARGET_LOAD:.0%} | {met} | "
+                     f"{_n(c['step_cycles'])} / {_n(c['step_mean_cycles'])} | "
+                     f"{_n(c['fast_cycles'])} / {_n(c['fast_mean_cycles'])} | "
+                     f"{c['fast_per_period']:.1f} | {c['plan_periods']} / {c['gc_periods']} | "
+                     f"{_n(c['worst_step_cycles'])}{' (' + ', '.join(what) + ')' if what else ''} |")
     return "\n".join(lines)
+
+
+def met(result: dict) -> bool:
+    """Both cases measured, each within TARGET_LOAD in mean busy and in what it needs."""
+    gc_cycles = next((r["cycles"] for r in result["rows"] if r["name"] == "gc_collect"), 0)
+    return bool(result["load"]) and all(max(c["mean"], needed(c, gc_cycles)) <= TARGET_LOAD
+                                        for c in result["load"])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -137,8 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda m: f"{BEGIN}\n{text}\n{END}",
                      doc, flags=re.S)
         DOC.write_text(doc)
-    worst = max((c["max"] for c in result["load"]), default=1.0)
-    return 0 if result["load"] and worst <= TARGET_LOAD else 1
+    return 0 if met(result) else 1
 
 
 if __name__ == "__main__":

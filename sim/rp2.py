@@ -329,6 +329,15 @@ class StateMachine:
         self._still = None
 
     def get(self, buf=None, shift=0):
+        """One word from the RX FIFO, or with buf, as many words as buf holds, into buf (as
+        the rp2 port's get(buf): each one waits for the SM to push it)."""
+        if buf is None:
+            return self._get(shift)
+        for i in range(len(buf)):
+            buf[i] = self._get(shift)
+        return buf
+
+    def _get(self, shift):
         if not self.rx:
             raise RuntimeError("get() on an empty RX FIFO would block forever")
         v = self.rx.pop(0) >> shift

@@ -2,8 +2,9 @@
 import axis
 import board
 import plant
+import ramp
 import tol
-from fwtest import params, raises
+from fwtest import params, raises, rng, uniform
 
 DT = 0.001
 
@@ -119,7 +120,7 @@ def test_stall_trips_a_fault_and_turns_the_motor_off():
     dt = tripped[0] - t_jam
     assert ax.stall_s <= dt <= ax.stall_s + 0.05, dt
     assert pl.coast and pl.volts == 0.0           # the plant sees both bridge inputs low
-    assert b.motor.effort == 0.0
+    assert b.motor.duty == 0
     raises(ValueError, ax.move, 5.0)
     pl.jam(False)
     ax.clear_fault()
@@ -144,13 +145,19 @@ def test_homing_finds_the_end_stop_and_zeroes():
         assert not ax.homed
         ax.home()
         t = 0.0
+        lo = hi = pl.l2
         while ax.state == axis.HOME and t < 15.0:
             ax.update(DT)
             pl.advance(DT)
             t += DT
+            lo = min(lo, pl.l2)
+            hi = max(hi, pl.l2)
         assert ax.state == axis.IDLE and ax.homed, (start, ax.state, ax.fault)
         run(pl, ax, 0.3)                # parked setpoint reached: let the carriage settle
         assert ax.in_position(), (start, ax.position, ax.target)
+        # re-zeroing moved the setpoint with the scale: the carriage went straight to the
+        # switch and back to the park position, nowhere else
+        assert lo >= p["axis"]["endstop_mm"] - 0.5 and hi <= max(start, -22.0) + 0.1, (start, lo, hi)
         # zeroed: the firmware's l2 is the true l2
         assert abs(ax.position - pl.l2) <= 0.02, (start, ax.position, pl.l2)
         park = p["axis"]["endstop_mm"] - p["axis"]["home_dir"] * p["axis"]["home_backoff_mm"]
@@ -181,3 +188,49 @@ def test_stop_decelerates_and_holds():
     stop_d = v * v / (2.0 * ax.amax)
     assert ax.target == ax.setpoint and stop_d > 1.0         # the generator lands exactly
     assert abs(pl.speed_mm_s()) < 0.5
+
+
+def test_holding_still_keeps_its_duty_and_wakes_on_any_change():
+    pl, b, ax = rig(3.0)
+    pl.load = 0.2 * pl.acc_stall           # a push the loop holds inside its band
+    run(pl, ax, 0.8)
+    assert ax.state == axis.IDLE and ax.in_position() and b.motor.duty != 0, b.motor.duty
+    held = b.motor.duty
+    b.motor.coast()                         # someone else let the motor go: the loop drives again
+    run(pl, ax, 0.002)
+    assert b.motor.duty == held, (b.motor.duty, held)
+    pl.load = 0.3 * pl.acc_stall            # a harder push while holding still: it pushes back
+    run(pl, ax, 0.5)
+    assert ax.state == axis.IDLE and abs(pl.l2 - 3.0) <= 0.05 and b.motor.duty > held, (pl.l2, b.motor.duty)
+    pl.load = 0.0
+    ax.move(4.0)                            # a command wakes it
+    run(pl, ax, 0.5)
+    assert abs(pl.l2 - 4.0) <= 0.05 and ax.state == axis.IDLE
+    pl.jam()                                # pushing hard against a jam still trips the stall
+    ax.move(6.0)
+    run(pl, ax, 0.6)
+    assert ax.state == axis.FAULT and "stall" in ax.fault, (ax.state, ax.fault)
+
+
+def test_integer_braking_speed_never_passes_and_is_the_float_ramps():
+    # ramp.stop_speed_int, the position loop's braking speed: braking from it one step of adt
+    # at a time (each step rounded toward 0) covers at most dist, and it is stop_speed's
+    # speed for dist, short at most by rounding q up (the speed for dist * q_exact / q) and a unit
+    r = rng(7)
+    for k in range(400):
+        us = int(uniform(r, 200, 20000))
+        adt = int(uniform(r, 1, 5000))
+        q = (adt * us + 1023) >> 10
+        dist = int(uniform(r, 0, 3e7)) if k % 4 else int(uniform(r, 0, 3 * q))
+        v = ramp.stop_speed_int(dist, adt, q, us, 10)
+        w = v
+        covered = 0
+        while w > 0:
+            covered += (w * us) >> 10
+            w -= adt
+        assert covered <= dist, (dist, adt, q, us, v)
+        qe = adt * us / 1024.0
+        hi = ramp.stop_speed(dist, adt / 1024.0, us) * 1024.0
+        lo = ramp.stop_speed(dist * qe / q, adt / 1024.0, us) * 1024.0 - 1.0
+        assert lo - tol.n_u(40, hi) <= v <= hi + tol.n_u(40, hi), (dist, adt, q, us, v, lo, hi)
+    assert ramp.stop_speed_int(0, 5, 3, 100, 10) == 0

@@ -49,6 +49,92 @@ def test_motor_driver_duties():
     assert machine.HW.out[14] == 1 and machine.HW.out[15] == 0
 
 
+def test_motor_driver_integer_duties():
+    # drive_u16 is drive in integers (what the position loop sends): the same pins, and
+    # `duty` says what was sent; the input that does not drive is written only when it stops
+    machine.sim_reset("rp2")
+    m = board.HBridge(8, 9, 20000)
+    a = machine.HW.pwm_of(8)
+    c = machine.HW.pwm_of(9)
+    m.drive_u16(32768)
+    assert a.duty_u16() == 32768 and c.duty_u16() == 0 and m.duty == 32768
+    c.duty_u16(7)                                  # (a write behind the driver's back)
+    m.drive_u16(1000)
+    assert a.duty_u16() == 1000 and c.duty_u16() == 7, "the idle input was written again"
+    m.drive_u16(-65535)
+    assert a.duty_u16() == 0 and c.duty_u16() == 65535 and m.duty == -65535
+    m.drive(0.25)
+    assert a.duty_u16() == 16384 and c.duty_u16() == 0 and m.duty == 16384
+    m.brake()
+    assert a.duty_u16() == 65535 and c.duty_u16() == 65535 and m.duty == 0
+    m.drive_u16(100)                               # from braking: the other channel is let go
+    assert a.duty_u16() == 100 and c.duty_u16() == 0
+    m.coast()
+    assert a.duty_u16() == 0 and c.duty_u16() == 0 and m.duty == 0
+    for bad in (65536, -65536):
+        raises(ValueError, m.drive_u16, bad)
+    assert a.duty_u16() == 0 and c.duty_u16() == 0 and m.duty == 0
+    inv = board.HBridge(10, 11, 20000, invert=True)
+    inv.drive_u16(16384)
+    assert machine.HW.pwm_of(10).duty_u16() == 0 and machine.HW.pwm_of(11).duty_u16() == 16384
+    d = board.PwmDir(12, 14, 20000, dir2=15)
+    d.drive_u16(-32768)
+    assert machine.HW.out[14] == 0 and machine.HW.out[15] == 1 and machine.HW.pwm_of(12).duty_u16() == 32768
+    d.drive_u16(100)
+    assert machine.HW.out[14] == 1 and machine.HW.out[15] == 0 and machine.HW.pwm_of(12).duty_u16() == 100
+    assert d.duty == 100
+    raises(ValueError, d.drive_u16, 70000)
+    d.coast()
+    assert machine.HW.pwm_of(12).duty_u16() == 0 and d.duty == 0
+
+
+class _Fifo:
+    """A state machine's RX FIFO as count() sees it: the words pushed so far (4 at most,
+    oldest first); the program pushes the live count whenever a slot is free."""
+
+    def __init__(self, words, live):
+        self.rx = list(words)
+        self.live = live
+        self.reads = 0
+
+    def rx_fifo(self):
+        return len(self.rx)
+
+    def get(self, buf=None, shift=0):
+        self.reads += 1
+        out = []
+        for _ in range(1 if buf is None else len(buf)):
+            assert self.rx, "get() would wait for the state machine"
+            out.append(self.rx.pop(0))
+            self.rx.append(self.live)          # a slot is free: the program pushes at once
+        if buf is None:
+            return out[0]
+        for k in range(len(buf)):
+            buf[k] = out[k]
+        return buf
+
+
+def test_pio_count_at_every_fifo_level():
+    # count() reads whatever the FIFO holds in one get(): one to three words (the newest is
+    # the count) or a full FIFO, which held stale words: then five, the fifth pushed after
+    # the first left
+    machine.sim_reset("rp2")
+    board.rp2.PIO(1).remove_program()
+    enc = board.QuadPIO(5, 10, 11)
+    o = board.OFFSET
+    for n in (1, 2, 3, 4):
+        enc.sm = _Fifo([o + 10 + k for k in range(n)], o + 50)
+        want = 50 if n == 4 else 10 + n - 1
+        assert enc.count() == want and enc.sm.reads == 1, (n, enc.count())
+    enc.sm = _Fifo([], o + 60)
+    assert enc.count() == 50 and enc.sm.reads == 0        # nothing new: the last count
+    enc.sm = _Fifo([o - 7], o - 7)
+    enc.zero(5)
+    enc.sm = _Fifo([o - 3], o - 3)
+    assert enc.count() == 9
+    board.rp2.PIO(1).remove_program()
+
+
 def test_pwm_dir_driver_moves_the_plant():
     p = params()
     m = p["boards"]["rp2"]["motor"]
