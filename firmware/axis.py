@@ -4,7 +4,7 @@
 #   ax.home()                 # seek the end stop, back off, seek slowly, zero, park
 #   ax.move(15.0)             # mm; ValueError outside the soft limits (joints[1] min/max)
 #   ax.update(0.002)          # from the control loop, every dt seconds
-#   ax.position, ax.setpoint, ax.sp_vel, ax.effort, ax.state, ax.fault
+#   ax.position, ax.setpoint, ax.sp_vel, ax.state, ax.fault; ax.motor.duty (65535 = full)
 # A trapezoidal setpoint generator (max_speed_mm_s, max_accel_mm_s2) feeds a PID position
 # loop with velocity feed-forward; the integrator is clamped (i_limit) and frozen while the
 # output saturates against it (anti-windup). Idle, the loop keeps holding the position.
@@ -20,7 +20,7 @@
 #   effort      the signed H-bridge duty, 65535 = full supply (motor.drive_u16)
 #   x * gain    (x * G) >> s with G / 2^s the gain (_fixed): products stay below 2^30, a
 #               small int on a 32-bit port, for errors up to ~1 mm and speeds up to vmax
-# The mm / mm/s / effort attributes are refreshed only when their integer changes; at rest
+# The mm and mm/s attributes are refreshed only when their integer changes; at rest
 # an update allocates only dt's conversion to us.
 from math import ceil, floor
 
@@ -144,7 +144,6 @@ class Axis:
         self.setpoint = 0.0            # mm, where the generator is now
         self.sp_vel = 0.0              # mm/s of the setpoint
         self.target = 0.0              # mm, where the generator is going
-        self.effort = 0.0              # the last drive, -1..1
         self._c = self.c0              # last count
         self._p = 0                    # counts from 0 mm
         self._sp = 0                   # setpoint, fine units
@@ -175,7 +174,8 @@ class Axis:
             raise ValueError("l2: homing")
         if not self.homed:
             raise ValueError("l2: not homed")
-        self.check(mm)
+        if not self.lo <= mm <= self.hi:
+            self.check(mm)
         if self.state == OFF:
             self._hold_here()
         self._aim(mm)
@@ -262,7 +262,7 @@ class Axis:
 
     def _aim(self, mm):
         self.target = float(mm)
-        self._tg = int(round(mm * self._fpm))
+        self._tg = round(mm * self._fpm)
         self._still = None
 
     def _hold_here(self):
@@ -280,7 +280,6 @@ class Axis:
 
     def _coast(self):
         self.motor.coast()
-        self.effort = 0.0
         self._still = None
 
     def _trip(self, why):
@@ -425,11 +424,13 @@ class Axis:
             else:
                 u -= u0
         um = self._um
-        sat = u > um or u < -um
+        sat = True
         if u > um:
             u = um
         elif u < -um:
             u = -um
+        else:
+            sat = False
         # integrate unless it would push further into saturation; hold still inside the band
         frozen = ae <= band and self.state == IDLE
         if not frozen and (not sat or (u > 0) != (e > 0)):
@@ -455,62 +456,9 @@ class Axis:
                 return
         m = self.motor
         if u != m.duty:             # (an unchanged duty is on the wire already)
-            self.effort = u / _DUTY
             m.drive_u16(u)
         # nothing moved, nothing integrates, nothing counts: the next update would do the same
         self._still = u if frozen and weak and not dp and not vel else None
-
-    def _generate(self, sp, v, us):
-        """(setpoint, speed) one step of us later: trapezoid to the target, or the jog speed."""
-        sp0 = sp
-        v0 = v
-        jog = self._jog
-        tg = self._tg
-        adt = (self._acc * us) >> _ACC or 1             # speed change allowed this step
-        want = jog
-        if not jog:
-            d = tg - sp
-            if not d and not v:
-                return sp, v
-            ad = d if d > 0 else -d
-            q = (adt * us + (1 << _VEL) - 1) >> _VEL    # fine units a step at adt covers
-            if ad <= q and -adt <= v <= adt:
-                sp = tg                                 # lands
-                v = 0
-                want = None
-            else:
-                vm = self._vm
-                m = vm // adt + 1                       # braking from vm takes < m steps
-                if ad >= q * (m * (m + 1) >> 1):
-                    vs = vm
-                else:
-                    vs = stop_speed_int(ad, adt, q, us, _VEL)
-                    if vs > vm:
-                        vs = vm
-                want = vs if d > 0 else -vs
-        if want is not None:
-            dv = want - v
-            if dv > adt:
-                dv = adt
-            elif dv < -adt:
-                dv = -adt
-            v += dv
-            if v >= 0:                                  # steps rounded toward 0: never past
-                sp += (v * us) >> _VEL
-            else:
-                sp -= (-v * us) >> _VEL
-            if not jog and -adt <= v <= adt and (sp >= tg if v > 0 else sp <= tg):
-                sp = tg                                 # the last step: land, never pass
-        if sp != sp0:
-            self._sp = sp
-            self.setpoint = self.target if sp == tg else sp / self._fpm
-        if v != v0:
-            self._v = v
-            self.sp_vel = v / self._vpm
-        if sp == tg and not v and self.state == MOVE:
-            self.setpoint = self.target                 # (a move shorter than a fine unit)
-            self.state = IDLE
-        return sp, v
 
 
 def from_params(motor, encoder, endstop, p):

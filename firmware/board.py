@@ -237,8 +237,11 @@ class QuadPIO:
             # the fifth was pushed as soon as the first left (a few PIO cycles)
             b = self._bufs[n]
             sm.get(b)
-            self._raw = b[-1]
-        return (self._raw - self._base) * self.sign
+            raw = b[-1]
+            self._raw = raw
+        else:
+            raw = self._raw
+        return (raw - self._base) * self.sign
 
     def zero(self, at=0):
         """Make the present position count `at`."""

@@ -369,6 +369,12 @@ def clip(arm, q):
 
     clip(arm, (2.0, 0, 0, 0, 0, 0)) -> ((pi/2, 0, 0, 0, 0, 0), 1) with the default limits.
     """
+    q0, q1, q2, q3, q4, q5 = q
+    l0, l1, l2, l3, l4, l5 = arm.lo
+    h0, h1, h2, h3, h4, h5 = arm.hi
+    if (l0 < q0 < h0 and l1 < q1 < h1 and l2 < q2 < h2 and l3 < q3 < h3 and l4 < q4 < h4
+            and l5 < q5 < h5):
+        return q, 0           # (the common case, without the loop)
     lo = arm.lo
     hi = arm.hi
     bits = 0
@@ -386,7 +392,7 @@ def clip(arm, q):
 
 
 def solve(arm, R, p, q_init, position_only=False, tol_mm=1e-3, tol_rad=1e-5, max_iter=50,
-          max_step_rad=0.25, max_step_mm=5.0, sing_eps=0.05, escape=2, stats=None):
+          max_step_rad=0.25, max_step_mm=5.0, sing_eps=0.05, escape=2, stats=None, steps=-1):
     """RIGM: from q_init (rad, mm) to the nearest q putting the tool at (R, p).
 
     R: target rotation (3 row tuples), ignored (may be None) with position_only; p: mm,
@@ -401,7 +407,9 @@ def solve(arm, R, p, q_init, position_only=False, tol_mm=1e-3, tol_rad=1e-5, max
     first). status: "converged"; "limit:<joint>" (that joint is held at its limit and the
     target needs it beyond); "singular:<elbow|wrist|shoulder>" (no more progress, damped
     at that singularity); "not converged" (max_iter iterations). stats, if a list, is
-    filled with [iterations, position error mm, rotation error rad].
+    filled with [iterations, position error mm, rotation error rad]. steps >= 0: the
+    replay of a solve that converged after that many iterations (its stats[0]) with the same
+    arguments: the same q, "converged", without the pose check that found it converged.
 
     Example: q = (0.3, 5, 0.2, 0.4, 0.5, 0.6); R, p = arm.fk(q)
     solve(arm, R, p, (0.25, 3, 0.25, 0.3, 0.6, 0.5)) -> (q within 1e-9, "converged"),
@@ -417,6 +425,9 @@ def solve(arm, R, p, q_init, position_only=False, tol_mm=1e-3, tol_rad=1e-5, max
     it = 0
     er = None
     while True:
+        if it == steps:
+            status = CONVERGED
+            break
         Rq, pq, aux = fk_axes(arm, q)
         dx = p[0] - pq[0]
         dy = p[1] - pq[1]

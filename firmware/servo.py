@@ -66,6 +66,7 @@ class Servo:
         self._dt_us = 0
         self._rate = -1.0
         self._step = 0.0
+        self._nstep = 0.0
         self._slew = 0            # the slew under way: -1, 0 (none), +1
         self._from = 0.0          # deg where it started
         self._n = 0               # steps since
@@ -105,6 +106,8 @@ class Servo:
         self._phi = t1
         self._plo_e = t0 - _EPS   # and with the round-off allowance, for check()
         self._phi_e = t1 + _EPS
+        self._ok_lo = max(self._lo_e, self._plo_e)    # both at once: move()'s test
+        self._ok_hi = min(self._hi_e, self._phi_e)
         self.cal = dict((key, float(cal[key])) for key in _CAL_KEYS)
         self._last_ns = -1        # rewrite the output on the next update
         self._dir = 0             # the dead band lead starts again on the new scale
@@ -143,7 +146,8 @@ class Servo:
         """Head for angle (deg) at the rated speed; update() does the slewing."""
         if not self.enabled:
             raise ValueError("%s: released; enable() it first" % self.name)
-        self.check(angle)
+        if not self._ok_lo <= angle <= self._ok_hi:
+            self.check(angle)     # (raises, naming the limit)
         self.target = float(angle)
 
     def enable(self, angle=None):
@@ -184,27 +188,31 @@ class Servo:
             self._dt_us = int(dt * 1000000.0 + 0.5)
             self._rate = self.rate
             self._step = self.rate * dt
+            self._nstep = -self._step
             self._slew = 0
         if self.settle_us > 0:
             self.settle_us -= self._dt_us
             if self.settle_us <= 0:
                 self.settle_us = 0
                 self.known = True
-        e = self.target - self.angle
+        angle = self.angle
+        e = self.target - angle
         if e == 0.0:
             if self._last_ns < 0:     # a new calibration: the same angle, another pulse
                 self._write()
             return
         step = self._step
-        if e > step or e < -step:
+        if e > step or e < self._nstep:
             d = 1 if e > 0.0 else -1
-            if d != self._slew or self.angle != self._at:   # a new slew (or angle was set)
+            if d != self._slew or angle != self._at:   # a new slew (or angle was set)
                 self._slew = d
-                self._from = self.angle
+                self._from = angle
                 self._n = 0
-            self._n += 1
-            self.angle = self._from + (d * self._n) * step
-            self._at = self.angle
+            n = self._n + 1
+            self._n = n
+            angle = self._from + (d * n) * step
+            self.angle = angle
+            self._at = angle
         else:
             self.angle = self.target
             self._slew = 0

@@ -5,9 +5,10 @@
 # orientation slerped (R(s) = exp(s w) R0, the geodesic from R0 to R1), each point solved
 # by rigm.solve from the previous one. The whole line is solved once when the Line is made;
 # anything wrong (unreachable, a joint limit, a singularity, a branch jump) makes the line
-# refused with where it happens (mm from the start) and nothing is kept but the verdict.
-# points() then solves the same points again, one per call, for the control loop: the
-# same arithmetic gives the same q, and no list of points is stored on the board.
+# refused with where it happens (mm from the start) and nothing is kept but the verdict and
+# how many RIGM iterations each point took (a byte a point). points() then solves the same
+# points again, one per call, for the control loop: the same arithmetic gives the same q,
+# without the last pose check of each solve, and no list of points is stored on the board.
 #
 # JointMove: q_start -> q_end in joint space with one time law s(t) shared by all joints
 # (so they arrive together), trapezoidal or quintic, the duration set by the slowest joint
@@ -30,6 +31,7 @@ QUINTIC = "quintic"
 # a 2 mm lead screw behind a 10:1 gearbox at a cautious 300 motor rpm.
 DEFAULT_L2_SPEED_MM_S = 10.0
 DEG = pi / 180.0
+_RESTART = 0x80               # Line._how: the point was solved again from the point before
 
 
 class Line:
@@ -66,6 +68,8 @@ class Line:
                  max_iter=30, defer=False):
         if not step_mm > 0.0 or not step_rad > 0.0:
             raise ValueError("Invalid step: step_mm and step_rad must be > 0")
+        if not 0 < max_iter < _RESTART:
+            raise ValueError("Invalid max_iter: 1 to %d" % (_RESTART - 1))
         self.arm = arm
         self.q_start = tuple(q_start)
         R0, p0, _ = rigm.fk_axes(arm, self.q_start)
@@ -88,7 +92,10 @@ class Line:
                     int(ceil(self.angle_rad / step_rad - 1e-9)))
         self.segments = n
         self.n = n + 1
+        self._turns = bool(w[0] or w[1] or w[2])      # False: every point has R0
+        self._how = bytearray(n + 1)   # per point: RIGM iterations (+ _RESTART: from q_prev)
         self._solve = (tol_mm, tol_rad, max_iter, sing_eps)
+        self._stats = []
         self.max_dq_rad = max_dq_rad
         self.max_dq_mm = max_dq_mm
         self.q_end = None
@@ -126,25 +133,40 @@ class Line:
         s = k / n
         p0 = self.p0
         d = self.d
+        p = (p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2])
+        if not self._turns:            # exp(0) R0 is R0: no need to compute it
+            return self.R0, p
         w = self.w
-        R = rotation.mul(rotation.exp((s * w[0], s * w[1], s * w[2])), self.R0)
-        return R, (p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2])
+        return rotation.mul(rotation.exp((s * w[0], s * w[1], s * w[2])), self.R0), p
 
-    def _next(self, q_prev, q_prev2, k):
-        # solve point k from the previous point, the guess extrapolated from the two before
+    def _next(self, q_prev, q_prev2, k, replay=False):
+        # solve point k from the previous point, the guess extrapolated from the two before;
+        # replay: solve it as the check did (_how[k]), for points()
         arm = self.arm
         R, p = self.pose(k)
         if q_prev2 is None:
             guess = q_prev
         else:
-            guess = tuple(2.0 * q_prev[i] - q_prev2[i] for i in range(6))
+            a0, a1, a2, a3, a4, a5 = q_prev
+            b0, b1, b2, b3, b4, b5 = q_prev2
+            guess = (2.0 * a0 - b0, 2.0 * a1 - b1, 2.0 * a2 - b2, 2.0 * a3 - b3,
+                     2.0 * a4 - b4, 2.0 * a5 - b5)
         tol_mm, tol_rad, max_iter, sing_eps = self._solve
+        if replay:
+            how = self._how[k]
+            return rigm.solve(arm, R, p, q_prev if how & _RESTART else guess, False, tol_mm,
+                              tol_rad, max_iter, 0.25, 5.0, sing_eps, 0, None,
+                              how & ~_RESTART)
+        st = self._stats
         q, status = rigm.solve(arm, R, p, guess, False, tol_mm, tol_rad, max_iter,
-                               0.25, 5.0, sing_eps, 0)
+                               0.25, 5.0, sing_eps, 0, st)
+        how = st[0]
         if status != rigm.CONVERGED and guess is not q_prev:
             # the predictor overshot (a limit, a bend): start again from the point itself
             q, status = rigm.solve(arm, R, p, q_prev, False, tol_mm, tol_rad, max_iter,
-                                   0.25, 5.0, sing_eps, 0)
+                                   0.25, 5.0, sing_eps, 0, st)
+            how = st[0] | _RESTART
+        self._how[k] = how
         return q, status
 
     def _jump(self, qa, qb):
@@ -254,7 +276,7 @@ class Line:
         prev2 = None
         yield 0, q
         for k in range(1, self.n):
-            qn, status = self._next(q, prev2, k)
+            qn, status = self._next(q, prev2, k, True)
             prev2 = q
             q = qn
             yield k, q

@@ -98,7 +98,7 @@ def test_position_held_while_idle():
     pl.load = 0.3 * pl.acc_stall          # a push hard enough to back-drive the screw
     run(pl, ax, 0.5)
     assert abs(pl.l2 - 8.0) <= 0.05, pl.l2
-    assert ax.state == axis.IDLE and ax.effort > 0.1     # it is pushing back
+    assert ax.state == axis.IDLE and b.motor.duty > 0.1 * 65535     # it is pushing back
     pl.load = 0.0
     run(pl, ax, 0.3)
     assert abs(pl.l2 - 8.0) <= 0.05, pl.l2
