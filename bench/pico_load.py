@@ -4,7 +4,7 @@
 # builds the real Board (PWM slices, the PIO encoder), then main.run() runs as it always does,
 # with its sleep and App.step wrapped. busy = the period minus the sleep main.run asked for
 # (an oversleep counts as busy) and minus the wrapper's own time: the control cycle, ten axis
-# updates, the serial poll and any garbage collection they triggered. Commands are fed between cycles, as if from the serial
+# updates, the serial poll, the commands fed and any garbage collection they triggered. Commands are fed between cycles, as if from the serial
 # line. App.fast is timed only in every 4th period (TIMED), whose busy is not counted, so the
 # timing of 500 calls a second does not load the periods that are.
 # Prints per case
@@ -72,6 +72,7 @@ def case(name, setup, renew, state, periods, a, b):
         k = acc.k
         acc.k = k + 1
         free = gc.mem_free()
+        f0 = ticks_us()                          # feeding is the firmware's work: counted
         if acc.setup and a.state == "Idle":      # the setup, once the arm stands still
             for c in acc.setup:
                 a.feed(c)
@@ -79,6 +80,7 @@ def case(name, setup, renew, state, periods, a, b):
         elif not acc.setup:
             for c in renew(a, k):
                 a.feed(c)
+        fed = diff(ticks_us(), f0)
         measuring = a.state == state
         timed = k % TIMED == TIMED - 1           # this period's axis updates are timed
         collected = free > acc.free       # the heap gained since the last period began
@@ -103,7 +105,8 @@ def case(name, setup, renew, state, periods, a, b):
         acc.off = 0 if measuring else acc.off + 1
         if len(acc.busy) >= periods or k > 4000 or (acc.busy and acc.off > 25):
             raise Done()
-        acc.own = diff(t0, t_in) + diff(ticks_us(), t1)  # this wrapper's time: not the firmware's
+        # this wrapper's own time, not the firmware's: all of it but step0 and the feeding
+        acc.own = diff(t0, t_in) - fed + diff(ticks_us(), t1)
 
     acc.timed = False
     acc.own = 0

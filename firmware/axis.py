@@ -20,11 +20,10 @@
 #   effort      the signed H-bridge duty, 65535 = full supply (motor.drive_u16)
 #   x * gain    (x * G) >> s with G / 2^s the gain (_fixed): products stay below 2^30, a
 #               small int on a 32-bit port, for errors up to ~1 mm and speeds up to vmax
+#   braking     ramp.stop_speed's ramp in integers, in update() (a call costs ~4000 cycles)
 # The mm and mm/s attributes are refreshed only when their integer changes; at rest
 # an update allocates only dt's conversion to us.
-from math import ceil, floor
-
-from ramp import stop_speed_int
+from math import ceil, floor, sqrt
 
 from compat import const
 
@@ -376,12 +375,23 @@ class Axis:
                         v = 0
                         want = None
                     else:
+                        # the fastest speed from which steps slowing by adt cover at most
+                        # ad: ramp.stop_speed's ramp in integers, q rounded up and the speed
+                        # down, the steps toward 0 (below), so it never passes the target.
+                        # The speeds (m + f) adt, ..., f adt cover T q + (m + 1) f adt us,
+                        # T = m (m + 1) / 2; m the largest with T q <= ad
                         vm = self._vm
+                        D = ad // q
                         m = vm // adt + 1               # braking from vm takes < m steps
-                        if ad >= q * (m * (m + 1) >> 1):
+                        if D >= m * (m + 1) >> 1:
                             vs = vm
                         else:
-                            vs = stop_speed_int(ad, adt, q, us, _VEL)
+                            m = (int(sqrt(8 * D + 1)) - 1) >> 1     # to the float's rounding
+                            while (m + 1) * (m + 2) >> 1 <= D:
+                                m += 1
+                            while m * (m + 1) >> 1 > D:
+                                m -= 1
+                            vs = m * adt + ((ad - q * (m * (m + 1) >> 1)) << _VEL) // ((m + 1) * us)
                             if vs > vm:
                                 vs = vm
                         want = vs if d > 0 else -vs

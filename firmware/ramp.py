@@ -23,22 +23,3 @@ def stop_speed(dist, adt, dt):
         m -= 1
     return (m + (D - m * (m + 1) * 0.5) / (m + 1)) * adt
 
-
-def stop_speed_int(dist, adt, q, us, shift):
-    """stop_speed in integers, for a loop that must not allocate (axis.py): dist >= 0 in
-    position units, speeds in position units * 2^-shift per us, a step at speed v moving
-    (v * us) >> shift (rounded toward 0); adt > 0 the speed change per step of us us, q >= 1
-    the distance a step at speed adt covers, rounded up. The ramp of stop_speed with q
-    rounded up and the result rounded down, so that the steps from this speed down cover at
-    most dist: a move that brakes on it never passes its target.
-    stop_speed_int(1000000, 500, 245, 2000, 12) -> 44927 (89 steps of adt, then 427;
-    stop_speed's exact q, 244.14, gives 45005.5 in these units)."""
-    if dist <= 0:
-        return 0
-    D = dist // q
-    m = (int(sqrt(8 * D + 1)) - 1) >> 1     # m (m + 1) / 2 <= D, to the float's rounding
-    while (m + 1) * (m + 2) >> 1 <= D:
-        m += 1
-    while m * (m + 1) >> 1 > D:
-        m -= 1
-    return m * adt + ((dist - q * (m * (m + 1) >> 1)) << shift) // ((m + 1) * us)

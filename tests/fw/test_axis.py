@@ -212,25 +212,81 @@ def test_holding_still_keeps_its_duty_and_wakes_on_any_change():
     assert ax.state == axis.FAULT and "stall" in ax.fault, (ax.state, ax.fault)
 
 
-def test_integer_braking_speed_never_passes_and_is_the_float_ramps():
-    # ramp.stop_speed_int, the position loop's braking speed: braking from it one step of adt
-    # at a time (each step rounded toward 0) covers at most dist, and it is stop_speed's
-    # speed for dist, short at most by rounding q up (the speed for dist * q_exact / q) and a unit
-    r = rng(7)
-    for k in range(400):
-        us = int(uniform(r, 200, 20000))
-        adt = int(uniform(r, 1, 5000))
-        q = (adt * us + 1023) >> 10
-        dist = int(uniform(r, 0, 3e7)) if k % 4 else int(uniform(r, 0, 3 * q))
-        v = ramp.stop_speed_int(dist, adt, q, us, 10)
-        w = v
-        covered = 0
-        while w > 0:
-            covered += (w * us) >> 10
-            w -= adt
-        assert covered <= dist, (dist, adt, q, us, v)
-        qe = adt * us / 1024.0
-        hi = ramp.stop_speed(dist, adt / 1024.0, us) * 1024.0
-        lo = ramp.stop_speed(dist * qe / q, adt / 1024.0, us) * 1024.0 - 1.0
-        assert lo - tol.n_u(40, hi) <= v <= hi + tol.n_u(40, hi), (dist, adt, q, us, v, lo, hi)
-    assert ramp.stop_speed_int(0, 5, 3, 100, 10) == 0
+class _Follow:
+    """An encoder where the setpoint is (a perfect loop): the generator alone."""
+    n = 0
+
+    def count(self):
+        return self.n
+
+
+class _Motor:
+    duty = 0
+
+    def drive_u16(self, d):
+        self.duty = d
+
+    def coast(self):
+        self.duty = 0
+
+
+class _Open:
+    def closed(self):
+        return False
+
+
+def _float_trapezoid_steps(start, target, vmax, amax, dt):
+    """Steps the trapezoid takes to land in floats (the generator before it was made integer,
+    on ramp.stop_speed): the reference for how fast the integer one lands."""
+    sp, v, adt, n = start, 0.0, amax * dt, 0
+    while True:
+        d = target - sp
+        if d == 0.0 and v == 0.0:
+            return n
+        ad = abs(d)
+        if ad <= adt * dt and abs(v) <= adt:
+            return n + 1
+        vs = min(vmax, ramp.stop_speed(ad, adt, dt))
+        dv = max(-adt, min(adt, (vs if d > 0 else -vs) - v))
+        v += dv
+        sp += v * dt
+        n += 1
+        if -adt <= v <= adt and (sp - target) * (1.0 if v > 0 else -1.0) >= 0.0:
+            return n
+
+
+def test_the_trapezoid_lands_exactly_without_passing_and_as_fast_as_in_floats():
+    # the setpoint alone (the encoder follows it): within vmax and amax dt a step, never past
+    # the target, on it exactly at rest, and at most a few steps later than the float ramp
+    r = rng(3)
+    p = params()
+    for k in range(80):
+        vmax = uniform(r, 5.0, 60.0)
+        amax = uniform(r, 50.0, 2000.0)
+        dt = (0.0005, 0.001, 0.002, 0.0037)[k % 4]
+        start = uniform(r, -22.0, 22.0)
+        target = uniform(r, -22.0, 22.0) if k % 5 else max(-22.0, min(22.0, start + uniform(r, -0.05, 0.05)))
+        cfg = dict(p["axis"])
+        cfg["max_speed_mm_s"] = vmax
+        cfg["max_accel_mm_s2"] = amax
+        enc = _Follow()
+        ax = axis.Axis(_Motor(), enc, _Open(), cfg, -22.0, 22.0)
+        ax.set_position(start)
+        ax.enable()
+        sign = 1.0 if target >= ax.setpoint else -1.0
+        start = ax.setpoint                            # (a whole count)
+        ax.move(target)
+        ref = _float_trapezoid_steps(start, target, vmax, amax, dt)
+        n = 0
+        v0 = 0.0
+        while ax.state == axis.MOVE:
+            ax.update(dt)
+            enc.n = int(round(ax.setpoint * ax.cpm)) + ax.c0
+            v = ax.sp_vel
+            assert abs(v) <= vmax + tol.n_u(2, vmax), (k, v, vmax)
+            assert abs(v - v0) <= amax * dt + tol.n_u(4, vmax), (k, v - v0, amax * dt)
+            assert (ax.setpoint - target) * sign <= tol.n_u(2, 22.0), (k, ax.setpoint, target)
+            v0 = v
+            n += 1
+            assert n <= ref + 3, (k, n, ref)
+        assert ax.state == axis.IDLE and ax.setpoint == target and ax.sp_vel == 0.0, (k, ax.state)
