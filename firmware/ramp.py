@@ -22,3 +22,4 @@ def stop_speed(dist, adt, dt):
     elif m * (m + 1) * 0.5 > D:
         m -= 1
     return (m + (D - m * (m + 1) * 0.5) / (m + 1)) * adt
+

@@ -2,8 +2,9 @@
 import axis
 import board
 import plant
+import ramp
 import tol
-from fwtest import params, raises
+from fwtest import params, raises, rng, uniform
 
 DT = 0.001
 
@@ -97,7 +98,7 @@ def test_position_held_while_idle():
     pl.load = 0.3 * pl.acc_stall          # a push hard enough to back-drive the screw
     run(pl, ax, 0.5)
     assert abs(pl.l2 - 8.0) <= 0.05, pl.l2
-    assert ax.state == axis.IDLE and ax.effort > 0.1     # it is pushing back
+    assert ax.state == axis.IDLE and b.motor.duty > 0.1 * 65535     # it is pushing back
     pl.load = 0.0
     run(pl, ax, 0.3)
     assert abs(pl.l2 - 8.0) <= 0.05, pl.l2
@@ -119,7 +120,7 @@ def test_stall_trips_a_fault_and_turns_the_motor_off():
     dt = tripped[0] - t_jam
     assert ax.stall_s <= dt <= ax.stall_s + 0.05, dt
     assert pl.coast and pl.volts == 0.0           # the plant sees both bridge inputs low
-    assert b.motor.effort == 0.0
+    assert b.motor.duty == 0
     raises(ValueError, ax.move, 5.0)
     pl.jam(False)
     ax.clear_fault()
@@ -144,13 +145,19 @@ def test_homing_finds_the_end_stop_and_zeroes():
         assert not ax.homed
         ax.home()
         t = 0.0
+        lo = hi = pl.l2
         while ax.state == axis.HOME and t < 15.0:
             ax.update(DT)
             pl.advance(DT)
             t += DT
+            lo = min(lo, pl.l2)
+            hi = max(hi, pl.l2)
         assert ax.state == axis.IDLE and ax.homed, (start, ax.state, ax.fault)
         run(pl, ax, 0.3)                # parked setpoint reached: let the carriage settle
         assert ax.in_position(), (start, ax.position, ax.target)
+        # re-zeroing moved the setpoint with the scale: the carriage went straight to the
+        # switch and back to the park position, nowhere else
+        assert lo >= p["axis"]["endstop_mm"] - 0.5 and hi <= max(start, -22.0) + 0.1, (start, lo, hi)
         # zeroed: the firmware's l2 is the true l2
         assert abs(ax.position - pl.l2) <= 0.02, (start, ax.position, pl.l2)
         park = p["axis"]["endstop_mm"] - p["axis"]["home_dir"] * p["axis"]["home_backoff_mm"]
@@ -181,3 +188,105 @@ def test_stop_decelerates_and_holds():
     stop_d = v * v / (2.0 * ax.amax)
     assert ax.target == ax.setpoint and stop_d > 1.0         # the generator lands exactly
     assert abs(pl.speed_mm_s()) < 0.5
+
+
+def test_holding_still_keeps_its_duty_and_wakes_on_any_change():
+    pl, b, ax = rig(3.0)
+    pl.load = 0.2 * pl.acc_stall           # a push the loop holds inside its band
+    run(pl, ax, 0.8)
+    assert ax.state == axis.IDLE and ax.in_position() and b.motor.duty != 0, b.motor.duty
+    held = b.motor.duty
+    b.motor.coast()                         # someone else let the motor go: the loop drives again
+    run(pl, ax, 0.002)
+    assert b.motor.duty == held, (b.motor.duty, held)
+    pl.load = 0.3 * pl.acc_stall            # a harder push while holding still: it pushes back
+    run(pl, ax, 0.5)
+    assert ax.state == axis.IDLE and abs(pl.l2 - 3.0) <= 0.05 and b.motor.duty > held, (pl.l2, b.motor.duty)
+    pl.load = 0.0
+    ax.move(4.0)                            # a command wakes it
+    run(pl, ax, 0.5)
+    assert abs(pl.l2 - 4.0) <= 0.05 and ax.state == axis.IDLE
+    pl.jam()                                # pushing hard against a jam still trips the stall
+    ax.move(6.0)
+    run(pl, ax, 0.6)
+    assert ax.state == axis.FAULT and "stall" in ax.fault, (ax.state, ax.fault)
+
+
+class _Follow:
+    """An encoder where the setpoint is (a perfect loop): the generator alone."""
+    n = 0
+
+    def count(self):
+        return self.n
+
+
+class _Motor:
+    duty = 0
+
+    def drive_u16(self, d):
+        self.duty = d
+
+    def coast(self):
+        self.duty = 0
+
+
+class _Open:
+    def closed(self):
+        return False
+
+
+def _float_trapezoid_steps(start, target, vmax, amax, dt):
+    """Steps the trapezoid takes to land in floats (the generator before it was made integer,
+    on ramp.stop_speed): the reference for how fast the integer one lands."""
+    sp, v, adt, n = start, 0.0, amax * dt, 0
+    while True:
+        d = target - sp
+        if d == 0.0 and v == 0.0:
+            return n
+        ad = abs(d)
+        if ad <= adt * dt and abs(v) <= adt:
+            return n + 1
+        vs = min(vmax, ramp.stop_speed(ad, adt, dt))
+        dv = max(-adt, min(adt, (vs if d > 0 else -vs) - v))
+        v += dv
+        sp += v * dt
+        n += 1
+        if -adt <= v <= adt and (sp - target) * (1.0 if v > 0 else -1.0) >= 0.0:
+            return n
+
+
+def test_the_trapezoid_lands_exactly_without_passing_and_as_fast_as_in_floats():
+    # the setpoint alone (the encoder follows it): within vmax and amax dt a step, never past
+    # the target, on it exactly at rest, and at most a few steps later than the float ramp
+    r = rng(3)
+    p = params()
+    for k in range(80):
+        vmax = uniform(r, 5.0, 60.0)
+        amax = uniform(r, 50.0, 2000.0)
+        dt = (0.0005, 0.001, 0.002, 0.0037)[k % 4]
+        start = uniform(r, -22.0, 22.0)
+        target = uniform(r, -22.0, 22.0) if k % 5 else max(-22.0, min(22.0, start + uniform(r, -0.05, 0.05)))
+        cfg = dict(p["axis"])
+        cfg["max_speed_mm_s"] = vmax
+        cfg["max_accel_mm_s2"] = amax
+        enc = _Follow()
+        ax = axis.Axis(_Motor(), enc, _Open(), cfg, -22.0, 22.0)
+        ax.set_position(start)
+        ax.enable()
+        sign = 1.0 if target >= ax.setpoint else -1.0
+        start = ax.setpoint                            # (a whole count)
+        ax.move(target)
+        ref = _float_trapezoid_steps(start, target, vmax, amax, dt)
+        n = 0
+        v0 = 0.0
+        while ax.state == axis.MOVE:
+            ax.update(dt)
+            enc.n = int(round(ax.setpoint * ax.cpm)) + ax.c0
+            v = ax.sp_vel
+            assert abs(v) <= vmax + tol.n_u(2, vmax), (k, v, vmax)
+            assert abs(v - v0) <= amax * dt + tol.n_u(4, vmax), (k, v - v0, amax * dt)
+            assert (ax.setpoint - target) * sign <= tol.n_u(2, 22.0), (k, ax.setpoint, target)
+            v0 = v
+            n += 1
+            assert n <= ref + 3, (k, n, ref)
+        assert ax.state == axis.IDLE and ax.setpoint == target and ax.sp_vel == 0.0, (k, ax.state)
