@@ -11,8 +11,9 @@ A missing `micropython` or a build that cannot be made is a failure, not a skip.
 
 The micropython runs go through one pool of two workers, submitted in the order pytest asks for
 them, so the two cores stay busy. A module that needs far more CPU than under double precision
-(3x, 40x on QEMU) is stopped as hung: the sim's float time stops advancing in single
-precision (issue 10).
+(2x, 40x on QEMU, plus some seconds) is stopped as hung: a loop that rounding stalls in
+single precision fails rather than running for ever. run.py is told the interpreter it
+should find (--impl micropython) and fails when it finds another.
 """
 from __future__ import annotations
 
@@ -33,28 +34,9 @@ from conftest import FIRMWARE, FWTESTS, ROOT
 
 MODULES = sorted(p.stem for p in FWTESTS.glob("test_*.py"))
 UNIX_F32 = ROOT / "build" / "unix-f32" / "micropython"
-F32_WORK = ("single precision: tolerances, degenerate IGM branches, the sim's float time "
-            "(the f32 branch, issue 10 section 2)")
-# Modules that fail on both single-precision builds until the f32 work lands (strict: a module
-# that passes turns its test red, so this list is kept true). Measured 2026-12-16.
-F32_XFAIL = {
-    "test_app": "hangs (the sim's float time)",
-    "test_axis": "hangs (the sim's float time)",
-    "test_board": "hangs (the sim's float time)",
-    "test_gcode": "hangs (the sim's float time)",
-    "test_jog": "tolerances",
-    "test_kinematics": "tolerances, degenerate branches",
-    "test_motion": "tolerances; hangs (the sim's float time)",
-    "test_rigm": "tolerances",
-    "test_servo": "tolerances",
-    "test_sim": "hangs (the sim's float time)",
-    "test_statics": "tolerances",
-    "test_trajectory": "tolerances",
-}
 QEMU_HEAP = 1024 * 1024    # the suite checks arithmetic; the board's heap: test_qemu_memory.py
 CPU_FACTOR = {"f32": 2.0, "qemu": 40.0}   # CPU allowed per module, x its double-precision CPU
 CPU_SLACK = {"f32": 5.0, "qemu": 30.0}    # + seconds (measured: f32 ~1x, QEMU ~17x)
-TOLERANCE = re.compile(r"AssertionError: .*\(tol [-+.e0-9]+\)$")   # fwtest.close's message
 WALL_LIMIT = 1800.0
 
 
@@ -135,7 +117,8 @@ def run_unix(binary: str, module: str, cpu_limit: float | None) -> Outcome:
 
 
 def _run_unix(binary: str, module: str, cpu_limit: float | None, env: dict, cwd: Path) -> Outcome:
-    p = subprocess.Popen([binary, "-X", "heapsize=4M", str(FWTESTS / "run.py"), module], cwd=cwd,
+    p = subprocess.Popen([binary, "-X", "heapsize=4M", str(FWTESTS / "run.py"), "--impl", "micropython",
+                          module], cwd=cwd,
                          env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     out = b""
     cpu = 0.0
@@ -176,7 +159,7 @@ except OSError:
     pass
 sys.path[:0] = ['/tests/fw', '/lib']
 import run
-run.main(['run', %r])
+run.main(['run', '--impl', 'micropython', %r])
 """
 
 
@@ -184,7 +167,7 @@ def suite_image() -> Path:
     """A flash image for the qemu board: the firmware as .mpy in /lib, tests/fw as .mpy,
     shared_params.json at the root (cached in build/qemu/images/ per content)."""
     from host import vboard_qemu as vq
-    fw = [p for p in sorted(FIRMWARE.glob("*.py")) if p.name not in ("main.py", "boot.py")]
+    fw = [p for p in sorted(FIRMWARE.glob("*.py")) if p.name != "boot.py"]
     tests = sorted(FWTESTS.glob("*.py"))
 
     def items(tmp: Path) -> list[tuple[Path, str]]:
@@ -258,10 +241,16 @@ class Runs:
         return run_qemu(module, limit)
 
     def submit(self, kind: str, module: str) -> Future:
+        """Queue a run after what it waits for (the build, the double and f32 runs of the module):
+        the pool takes jobs in order, so whatever a running job waits on has been taken before
+        it, and two jobs can never both wait on one still queued (that deadlocked a session
+        that asked for qemu runs only)."""
         key = (kind, module)
         if key not in self.jobs:
-            if kind != "double" and self.built is None:
-                self.built = self.pool.submit(self._build)
+            if kind != "double":
+                if self.built is None:
+                    self.built = self.pool.submit(self._build)
+                self.submit("double" if kind == "f32" else "f32", module)
             self.jobs[key] = self.pool.submit(self._job, kind, module)
         return self.jobs[key]
 
@@ -297,13 +286,7 @@ def test_micropython(module, runs):
     assert o.ok, o.why()
 
 
-def _f32_param(m: str):
-    if m in F32_XFAIL:
-        return pytest.param(m, marks=pytest.mark.xfail(strict=True, reason=f"{F32_XFAIL[m]}: {F32_WORK}"))
-    return m
-
-
-@pytest.mark.parametrize("module", [_f32_param(m) for m in MODULES])
+@pytest.mark.parametrize("module", MODULES)
 def test_micropython_f32(module, runs):
     """The unix port built with single-precision floats."""
     o = runs.get("f32", module)
@@ -312,22 +295,9 @@ def test_micropython_f32(module, runs):
 
 @pytest.mark.parametrize("module", MODULES)
 def test_qemu(module, runs):
-    """The qemu board. A module that fails on the float32 unix port is an expected failure here
-    only when it fails there too, in the same tests or in single-precision tolerances (hung
-    there: not run here)."""
-    f32 = runs.get("f32", module)
-    if not f32.ok and f32.hung:
-        pytest.xfail(f"hangs on the float32 unix port too: {F32_WORK}")
+    """The qemu board: single precision, 32 bits, the firmware and tests as .mpy on its flash."""
     o = runs.get("qemu", module)
-    if f32.ok:
-        assert o.ok, o.why()
-        return
-    # the two builds round differently (libm, float parsing): a tolerance that one of them
-    # misses by an ulp the other may miss too; anything else failing only here is a failure
-    extra = sorted(n for n in set(o.failed) - set(f32.failed) if not TOLERANCE.search(o.failed[n]))
-    assert not o.hung and not extra, \
-        f"fails on the qemu board only: {', '.join(extra) or 'hung'}\n{o.why()}"
-    pytest.xfail(f"fails as on the float32 unix port ({', '.join(sorted(o.failed))}): {F32_WORK}")
+    assert o.ok, o.why()
 
 
 def test_every_firmware_module_compiles_with_mpy_cross(mpy_cross, tmp_path):
@@ -340,12 +310,32 @@ def test_every_firmware_module_compiles_with_mpy_cross(mpy_cross, tmp_path):
         assert out.stat().st_size > 0
 
 
+BANNED = {"numpy", "scipy", "typing", "dataclasses", "pathlib", "abc", "enum", "functools",
+          "itertools", "logging", "threading", "subprocess", "argparse", "re"}
+
+
+def banned_imports(text: str, name: str = "<src>") -> list[str]:
+    """'line: module' for every import of a module MicroPython lacks, each name of `import a, b`."""
+    import ast
+    out = []
+    for node in ast.walk(ast.parse(text, name)):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            names = [node.module or ""]
+        else:
+            continue
+        out += [f"{node.lineno}: {n}" for n in names if n.split(".")[0] in BANNED]
+    return out
+
+
 def test_firmware_imports_nothing_micropython_lacks():
-    banned = {"numpy", "scipy", "typing", "dataclasses", "pathlib", "abc", "enum", "functools",
-              "itertools", "logging", "threading", "subprocess", "argparse", "re"}
-    for src in FIRMWARE.glob("*.py"):
-        for n, line in enumerate(src.read_text().splitlines(), 1):
-            words = line.strip().split()
-            if len(words) >= 2 and words[0] in ("import", "from"):
-                top = words[1].split(".")[0].rstrip(",")
-                assert top not in banned, f"{src.name}:{n} imports {top}"
+    sources = sorted(FIRMWARE.glob("*.py"))
+    assert sources
+    for src in sources:
+        assert not banned_imports(src.read_text(), src.name), (src.name, banned_imports(src.read_text()))
+
+
+def test_import_ban_sees_every_name():
+    assert banned_imports("import math, numpy\nfrom itertools import chain\nimport os.path\n") == \
+        ["1: numpy", "2: itertools"]

@@ -22,11 +22,23 @@ _root = []            # the temporary folder of this process, once made
 def root():
     """This process's temporary folder for flash folders (made on first use)."""
     if not _root:
-        base = os.getenv("TMPDIR") or "/tmp"
-        # MicroPython has no getpid: a random tag names the folder in both interpreters
-        tag = "".join("%02x" % b for b in os.urandom(6))
-        path = "%s/robotworks_rig_%s" % (base.rstrip("/"), tag)
-        os.mkdir(path)
+        # a board's os has neither getenv nor urandom: its /tmp is on its own flash, one
+        # process at a time, so a counter names the folder there
+        getenv = getattr(os, "getenv", None)
+        base = ((getenv and getenv("TMPDIR")) or "/tmp").rstrip("/")
+        urandom = getattr(os, "urandom", None)
+        n = 0
+        while True:
+            # MicroPython has no getpid: a random tag names the folder in both interpreters
+            tag = "".join("%02x" % b for b in urandom(6)) if urandom else "b%d" % n
+            path = "%s/robotworks_rig_%s" % (base, tag)
+            try:
+                os.mkdir(path)
+                break
+            except OSError:
+                n += 1
+                if n > 1000:
+                    raise
         _root.append(path)
     return _root[0]
 

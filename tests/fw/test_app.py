@@ -520,7 +520,9 @@ def test_the_rig_flash_is_a_temporary_folder_that_cleanup_removes():
 
     import rig
     r = Rig("tmp_flash")
-    assert r.folder.startswith((os.getenv("TMPDIR") or "/tmp").rstrip("/") + "/"), r.folder
+    getenv = getattr(os, "getenv", None)            # (a board's os has none)
+    base = (getenv and getenv("TMPDIR")) or "/tmp"
+    assert r.folder.startswith(base.rstrip("/") + "/") and "/tests/" not in r.folder, r.folder
     r.cmd("TASK SAVE a")
     assert "tasks.json" in r.fs.listdir()
     top = rig.root()

@@ -112,7 +112,8 @@ def test_payload_default_and_units():
     q = a.to_internal((0, 22, 0, 0, 0, 0))
     close(st.torques(q), st.torques(q, load_kg=0.2), 1e-15, "payload_kg default")
     kg = statics.to_kgfcm((1.0, 9.80665, 0.0980665, 0.0, 0.0, 0.0))
-    close(kg[:3], (1.0 / 0.0980665, 1.0, 1.0), 1e-12, "kgf cm, kgf for l2")
+    # one division each side; mpy-cross folds 1.0 / 0.0980665 in double, then rounds it once
+    close(kg[:3], (1.0 / 0.0980665, 1.0, 1.0), tol.n_u(2, 10.2), "kgf cm, kgf for l2")
 
 
 def test_arm_pointing_up_loads_no_elbow():
