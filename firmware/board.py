@@ -44,6 +44,14 @@ def servo_pwm(gpio):
 
 
 # ---------------------------------------------------------------------------- motor
+def effort_duty(effort):
+    """A motor effort in [-1, 1] as a signed duty in [-65535, 65535]: effort_duty(-0.5) -> -32768."""
+    if not -1.0 <= effort <= 1.0:
+        raise ValueError("motor effort %r is outside [-1, 1]" % effort)
+    d = int(abs(effort) * 65535.0 + 0.5)
+    return d if effort >= 0 else -d
+
+
 class HBridge:
     """Two-input H-bridge (DRV8833, L9110S): IN1 = PWM forward, IN2 = PWM reverse (fast decay).
 
@@ -65,10 +73,7 @@ class HBridge:
         self.coast()
 
     def drive(self, effort):
-        if not -1.0 <= effort <= 1.0:
-            raise ValueError("motor effort %r is outside [-1, 1]" % effort)
-        d = int(abs(effort) * 65535.0 + 0.5)
-        self.drive_u16(d if effort >= 0 else -d)
+        self.drive_u16(effort_duty(effort))
 
     def drive_u16(self, duty):
         if duty >= 0:
@@ -117,10 +122,7 @@ class PwmDir:
         self.coast()
 
     def drive(self, effort):
-        if not -1.0 <= effort <= 1.0:
-            raise ValueError("motor effort %r is outside [-1, 1]" % effort)
-        d = int(abs(effort) * 65535.0 + 0.5)
-        self.drive_u16(d if effort >= 0 else -d)
+        self.drive_u16(effort_duty(effort))
 
     def drive_u16(self, duty):
         if not -65535 <= duty <= 65535:

@@ -331,7 +331,7 @@ def _nearest_misses(arm, cands):
     for q in cands:
         ex, total = _excess(arm, q)
         for b in best:
-            if _close3(b[1], q):
+            if _close(b[1], q, n=3):
                 if total < b[0]:
                     b[0] = total
                     b[1] = q
@@ -381,19 +381,9 @@ def _user(arm, v, i):
     return v if arm.sigma[i] else v * 180.0 / _PI
 
 
-def _close3(a, b, eps=1e-6):
-    # the same arm configuration: q1, l2 and q3 within eps (angles wrapped)
-    for i in range(3):
-        d = a[i] - b[i]
-        if i != 1:
-            d = _wrap(d)
-        if d > eps or d < -eps:
-            return False
-    return True
-
-
-def _close(a, b, eps=1e-6):
-    for i in range(6):
+def _close(a, b, eps=1e-6, n=6):
+    # the first n joints within eps (angles wrapped); n = 3: the same arm configuration
+    for i in range(n):
         d = a[i] - b[i]
         if i != 1:
             d = _wrap(d)
