@@ -171,6 +171,7 @@ class Parser:
 
     def __init__(self, app):
         self.app = app
+        self._last = None        # (A, B, C, R) of the last pose(): see pose()
         R, p = app.arm.fk(app.ready_q)
         rpy = rotation.R_to_rpy(R)
         self.wcs = _wcs.Offsets((p[0], p[1], p[2], rpy[0] / DEG, rpy[1] / DEG, rpy[2] / DEG))
@@ -222,6 +223,16 @@ class Parser:
             v = b.axes[k]
             out.append((i, v * MM_PER_INCH if i < 3 and not units_mm else v))
         return out
+
+    def pose(self, t):
+        """wcs.pose(t), its rotation shared with the last block's while A B C are the same
+        values (a G1 program's queued blocks then hold one R between them)."""
+        last = self._last
+        if last is not None and last[0] is t[3] and last[1] is t[4] and last[2] is t[5]:
+            return last[3], (t[0], t[1], t[2])
+        R, p = _wcs.pose(t)
+        self._last = (t[3], t[4], t[5], R)
+        return R, p
 
     def target(self, b, absolute, units_mm, g53, sel):
         """The machine coordinates the block's axis words ask for: incremental from where the
@@ -277,7 +288,7 @@ class Parser:
             if motion_mode == 1 and feed <= 0.0:
                 raise proto.ProtocolError(proto.E_NO_FEED, "G1 needs F")
             target = self.target(b, absolute, units_mm, g53, sel)
-            pose = _wcs.pose(target)
+            pose = self.pose(target)
             if motion_mode == 0:
                 app.planner.joint_move(app.planner.solve(pose[0], pose[1])[0])
             else:

@@ -4,7 +4,7 @@
 # seconds of motion time (the app scales dt for SPEED, holds and overrides), done (bool),
 # end (q at the end, or None while unknown) and status ("" or why it stopped early, e.g.
 # "limit:q3"). Motions keep no list of points: a line solves its next point when the
-# previous one is reached (trajectory.Line.points()).
+# previous one is reached (as trajectory.Line.points() does).
 from math import sqrt
 
 import jog as _jog
@@ -70,8 +70,9 @@ class LineMotion:
         self.amount = 0.0
         self.stopping = False
         self.leftover = 0.0
+        if not line.ok:
+            raise ValueError("Invalid line: " + line.reason)
         self.line = line
-        self.gen = line.points()
         self.speeds = speeds
         seg = line.segments
         t_lin = line.length_mm / seg / feed_mm_s if feed_mm_s > 0 else _INF
@@ -85,7 +86,8 @@ class LineMotion:
         self.sigma_exit = 0.0
         self.accel_scale = 1.0    # motion time runs at the feed override k: 1 / k^2 (executor)
         self._k = 0               # segments done
-        self.qa = next(self.gen)[1]
+        self.qa = line.q_start    # the points the playing segment joins
+        self._q0 = None           # and the point before qa (the predictor's)
         self.qb = None
         self.u = 0.0
         self.t_seg = 0.0
@@ -95,12 +97,14 @@ class LineMotion:
         self._advance()
 
     def _advance(self):
-        try:
-            self.qb = next(self.gen)[1]
-        except StopIteration:
+        # the next point, solved as Line.points() solves it, and the time to it
+        k = self._k + 1
+        line = self.line
+        if k >= line.n:
             self.qb = None
             self.done = True
             return
+        self.qb = line._next(self.qa, self._q0, k, True)[0]
         t = self.t_path
         qa = self.qa
         qb = self.qb
@@ -156,6 +160,7 @@ class LineMotion:
                 dt = 0.0
             else:
                 dt -= left
+                self._q0 = self.qa
                 self.qa = self.qb
                 self.u = 0.0
                 self._k += 1

@@ -72,15 +72,11 @@ class Line:
             raise ValueError("Invalid max_iter: 1 to %d" % (_RESTART - 1))
         self.arm = arm
         self.q_start = tuple(q_start)
-        R0, p0, _ = rigm.fk_axes(arm, self.q_start)
-        self.R0 = R0
-        self.p0 = p0
         self.R_end = R_end
         self.p_end = tuple(p_end)
-        self.d = (p_end[0] - p0[0], p_end[1] - p0[1], p_end[2] - p0[2])
+        self._frame()
         d = self.d
         self.length_mm = sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        self.w = rigm.rot_error(R_end, R0)
         w = self.w
         self.angle_rad = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
         if points:
@@ -108,6 +104,22 @@ class Line:
         if not defer:
             self.plan(self.n + 1)
 
+    def _frame(self):
+        # the start frame R0, p0 (DGM of q_start), the segment d and the turn w to the target:
+        # made here, forgotten by release() and made again, the same, when next needed
+        R0, p0, _ = rigm.fk_axes(self.arm, self.q_start)
+        p_end = self.p_end
+        self.R0 = R0
+        self.p0 = p0
+        self.d = (p_end[0] - p0[0], p_end[1] - p0[1], p_end[2] - p0[2])
+        self.w = rigm.rot_error(self.R_end, R0)
+
+    def release(self):
+        """Forget what a checked line can make again (R0, p0, d, w) and the check's scratch,
+        while it waits in the motion queue: a board holds 16 queued lines."""
+        self.R0 = self.p0 = self.d = self.w = None
+        self._stats = None
+
     def plan(self, budget):
         """Check up to `budget` more points (defer=True lets the control loop spread the
         check over several cycles); True once the verdict (ok, status, ...) is in."""
@@ -132,6 +144,9 @@ class Line:
             return self.R_end, self.p_end
         s = k / n
         p0 = self.p0
+        if p0 is None:                 # released while it was queued
+            self._frame()
+            p0 = self.p0
         d = self.d
         p = (p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2])
         if not self._turns:            # exp(0) R0 is R0: no need to compute it

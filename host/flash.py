@@ -285,12 +285,17 @@ def load_params(path: Path, board: str | None = None) -> dict:
         raise FlashError(f"bad parameters, nothing copied: {e}") from None
 
 
+# -O3: no line-number tables in the bytecode, which a board loads into RAM (7 % of the
+# firmware's .mpy); the firmware has no assert, and its fault reports name the exception only
+MPY_OPT = "-O3"
+
+
 def compile_modules(modules: Sequence[Path], out: Path, mpy_cross: str,
                     march: str | None, native: Sequence[str]) -> list[Item]:
     items = []
     for src in modules:
         dest = out / (src.stem + ".mpy")
-        cmd = [mpy_cross, "-o", str(dest), "-s", src.name]
+        cmd = [mpy_cross, MPY_OPT, "-o", str(dest), "-s", src.name]
         if march and src.name in native:
             cmd.append(f"-march={march}")
         r = subprocess.run(cmd + [str(src)], capture_output=True, text=True, timeout=60)

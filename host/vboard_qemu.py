@@ -219,12 +219,14 @@ def fill_image(image: Path, files: Iterable[tuple[Path, str]], elf: Path = ELF) 
 
 
 def compile_mpy(sources: Iterable[Path], out: Path) -> list[tuple[Path, str]]:
-    """Each source compiled by the build's mpy-cross (-march=armv6m) into out: (mpy, name)."""
+    """Each source compiled by the build's mpy-cross (-march=armv6m, flash.MPY_OPT as `python -m
+    host flash` does) into out: (mpy, name)."""
+    from host.flash import MPY_OPT
     out.mkdir(parents=True, exist_ok=True)
     items = []
     for src in sources:
         dest = out / (src.stem + ".mpy")
-        r = subprocess.run([str(MPY_CROSS), "-march=armv6m", "-s", src.name, "-o", str(dest), str(src)],
+        r = subprocess.run([str(MPY_CROSS), MPY_OPT, "-march=armv6m", "-s", src.name, "-o", str(dest), str(src)],
                            capture_output=True, text=True, timeout=60)
         if r.returncode != 0:
             raise QemuError(f"mpy-cross failed on {src.name}: {(r.stderr or r.stdout).strip()[-200:]}")
@@ -244,7 +246,8 @@ def firmware_items(firmware: Path, params: Path, out: Path) -> list[tuple[Path, 
 
 
 def _digest(paths: Iterable[Path]) -> str:
-    h = hashlib.sha256()
+    from host.flash import MPY_OPT
+    h = hashlib.sha256(MPY_OPT.encode())      # how the .mpy files are compiled, too
     for p in paths:
         h.update(p.name.encode())
         h.update(p.read_bytes())
