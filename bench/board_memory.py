@@ -6,17 +6,22 @@
 # after each step; a step's cost is its difference to the one before:
 #   start           the interpreter, the mounted flash, the mock machine module
 #   sim             the rig's and the plant's module objects (sim/, not on a real board)
-#   import:<name>   each firmware module, in dependency order (bytecode, tables, classes)
+#   import:<name>   (preload=True) each firmware module, in dependency order (bytecode, tables,
+#                   classes); else import:main alone: main.py and what it imports at once
 #   plant           the simulated arm and its own copy of the parameters
-#   boot            main.boot(): parameters, board, servos, axis, App, G-code parser
-#   part:<name>     (breakdown=True, instead of boot) the same objects made one by one
+#   boot            main.boot(): the modules it imports, parameters, board, servos, axis, App,
+#                   G-code parser (what the boot imports and forgets, params.py, is not held)
+#   part:<name>     (breakdown=True, instead of boot) the same objects made one by one; kept:
+#                   the parameters trimmed to the sections the App keeps (main.KEEP)
 #   idle, jog, queued16   after a move; the most during a continuous jog; 16 G-code blocks queued
+# and 'MODS <step> <names>' after boot and each state: the firmware modules loaded then.
 import gc
+import sys
 
 ORDER = ("compat", "rotation", "rigm", "jog", "igm", "kinematics", "ramp", "motion", "protocol",
-         "params", "persist", "servo", "statics", "commands", "homing", "trajectory", "planner",
-         "pose", "executor", "receiver", "status", "tasks", "app", "axis", "board", "gcode",
-         "main")   # every firmware module, each after those it imports (tests/test_qemu_memory.py)
+         "params", "persist", "wcs", "servo", "statics", "commands", "coords", "homing",
+         "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
+         "axis", "board", "gcode", "main")   # every firmware module, each after those it imports
 
 
 def live():
@@ -28,14 +33,22 @@ def mark(step, value=None):
     print("MEM %s %d" % (step, live() if value is None else value))
 
 
-def measure(chip="rp2", breakdown=False):
+def mods(step):
+    print("MODS %s %s" % (step, " ".join(n for n in ORDER if n in sys.modules)))
+
+
+def measure(chip="rp2", breakdown=False, preload=False):
     mark("start")
     print("MEM heap %d" % (gc.mem_free() + gc.mem_alloc()))
     import boardrig
     mark("sim")
-    for name in ORDER:
-        __import__(name)
-        mark("import:" + name)
+    if preload or breakdown:
+        for name in ORDER:
+            __import__(name)
+            mark("import:" + name)
+    else:
+        import main  # noqa: F401
+        mark("import:main")
     rig = boardrig.BoardRig(chip, boot=False)
     mark("plant")
     if breakdown:
@@ -61,10 +74,15 @@ def measure(chip="rp2", breakdown=False):
         mark("part:app")
         a.gcode = _gcode.Parser(a)
         mark("part:gcode")
-        del a, ax, servos, cal, b, p
+        import main as _main
+        a.params = {k: p[k] for k in _main.KEEP if k in p}
+        p = None
+        mark("part:kept")        # what main.boot keeps of the parameters (less than all)
+        del a, ax, servos, cal, b
     else:
         rig.boot()
         mark("boot")
+        mods("boot")
         rig.send("MOVEJ 0 0 0 0 30 0")
         rig.run_until_idle()
         mark("idle")
@@ -77,6 +95,7 @@ def measure(chip="rp2", breakdown=False):
                 assert rig.app.state == "Jog", rig.app.status()
                 most = max(most, live())
         mark("jog", most)
+        mods("jog")
         rig.send(b"\x85")
         rig.run_until_idle()
         rig.answers()
@@ -89,5 +108,6 @@ def measure(chip="rp2", breakdown=False):
             n += 1
         assert len(rig.app.queue) == 16, (len(rig.app.queue), rig.out[-3:])
         mark("queued16")
+        mods("queued16")
         print("MEM ok_lines %d" % len([s for s in rig.out if s == "ok"]))
     print("MEM done 0")

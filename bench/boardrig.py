@@ -10,6 +10,7 @@
 #   r.cycle()                  # 10 axis periods of 2 ms (500 Hz), then the 50 Hz control cycle
 #   live()                     # gc.collect(); gc.mem_alloc()
 import gc
+import json
 
 import plant as _plant
 
@@ -39,8 +40,10 @@ class BoardRig:
         self.seen = 0
         self.path = path
         self.app = self.board = None
-        import params
-        self.plant = _plant.Plant(params.load(path), chip, h=1e-3)
+        # the file as it is (the firmware checks it at boot): the rig loads none of the
+        # firmware's modules, so what they cost is all the firmware's, qstrs included
+        with open(path) as f:
+            self.plant = _plant.Plant(json.loads(f.read()), chip, h=1e-3)
         if boot:
             self.boot()
 

@@ -13,9 +13,10 @@ try:
 except ImportError:  # very old ports
     import uselect as select
 
-import params as _params
-
 PARAMS = "shared_params.json"
+# the sections of the parameters the running firmware reads (App.params): the others (dh,
+# pin maps, calibration defaults...) are used at boot only, and a board's RAM is short
+KEEP = ("joints", "links", "gravity_m_s2", "payload_kg", "servo_models", "axis", "control")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms
@@ -49,9 +50,20 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
     at path; fs: persist's file operations for the flash files (None: the board's own);
     now_ms: the millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line
     planning per cycle (None: the board's). The test rig passes its simulated ones."""
+    had = "params" in sys.modules
+    try:
+        return _boot(path, write, p, fs, now_ms, clock_us)
+    finally:
+        # params.py (the checks) is needed at boot only: forgotten, unless it was loaded before
+        if not had and "params" in sys.modules:
+            del sys.modules["params"]
+
+
+def _boot(path, write, p, fs, now_ms, clock_us):
     # every module first, then the objects: compiling a module (from .py) needs large free
     # blocks, which the objects made at boot would break up
     import board as _board
+    import params as _params
     try:
         p = _params.load(path) if p is None else _params.validate(p)
         p = _params.check_firmware(p, _board.detect())
@@ -73,6 +85,7 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
     ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
     a = _app.App(p, servos, ax, write, now_ms, estop=b.estop_pressed, fs=fs, cal_problem=problem,
                  clock_us=clock_us or (ticks_us, ticks_diff))
+    a.params = {k: p[k] for k in KEEP if k in p}
     for w in b.warnings:
         a.messages.append(w)            # the banner's [MSG:...] lines
     if gcode is not None:

@@ -23,7 +23,7 @@
 # direction flips once the command has come back b/16 from its furthest point (round-off
 # in a jog does not make the horn twitch), so the horn may be b/16 off meanwhile. At the
 # ends of the pulse range the lead is cut. raw_pulse() sends exactly what it is given.
-import params as _params
+import sys
 
 from compat import const
 
@@ -34,10 +34,21 @@ _CAL_KEYS = ("angle_a_deg", "pulse_a_us", "angle_b_deg", "pulse_b_us", "zero_off
 _EPS = 1e-6                    # deg: float round-off at a limit is not a violation
 
 
+def _params():
+    # params.py, for a calibration check: main.boot forgets it after boot (a board's RAM),
+    # so it is imported when needed and forgotten again unless it was loaded before
+    had = "params" in sys.modules
+    import params
+    if not had:
+        del sys.modules["params"]
+    return params
+
+
 def check_cal(cal, where="calibration"):
     """Raise ValueError (a ParamsError) naming the key if cal is not a usable calibration."""
-    _params.check(cal, _params._SERVO_CAL, where)
-    _params.check_servo_cal(cal, where)
+    p = _params()
+    p.check(cal, p._SERVO_CAL, where)
+    p.check_servo_cal(cal, where)
 
 
 class Servo:
@@ -257,7 +268,7 @@ class Servo:
 
         The estimate follows the present calibration's reading of that pulse.
         """
-        lo, hi = _params._PULSE_RANGE
+        lo, hi = _params()._PULSE_RANGE
         if not lo <= pulse_us <= hi:
             raise ValueError("%s: %.6g us is outside the safe pulse range [%g, %g] us"
                              % (self.name, pulse_us, lo, hi))

@@ -8,6 +8,7 @@
 # The plant steps 1 ms at a time (the motor's time constant is 20 ms; encoder edges are
 # still placed one by one at their own instants), so it keeps real time on a busy PC.
 import json
+import sys
 
 import plant as _plant
 
@@ -22,6 +23,7 @@ PLANT = None
 def start(path="shared_params.json", board=None, h=1e-3):
     global PLANT
     board = board or getenv("VBOARD_CHIP") or "esp32"
+    had = "params" in sys.modules
     try:
         import params     # the firmware's, from the flash folder
     except ImportError:
@@ -30,6 +32,9 @@ def start(path="shared_params.json", board=None, h=1e-3):
         p = params.check_firmware(params.load(path), board)
     except params.ParamsError:
         return None          # main.py reports the bad file; no plant needed
+    finally:
+        if not had and "params" in sys.modules:
+            del sys.modules["params"]     # as the firmware does after its boot: not held here
     q = None
     try:
         with open("pose.json") as f:
