@@ -19,7 +19,7 @@ import gc
 import sys
 
 ORDER = ("compat", "rotation", "rigm", "jog", "igm", "kinematics", "ramp", "motion", "protocol",
-         "params", "persist", "wcs", "servo", "statics", "commands", "coords", "homing",
+         "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "homing",
          "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
          "axis", "board", "gcode", "main")   # every firmware module, each after those it imports
 
@@ -41,6 +41,10 @@ def measure(chip="rp2", breakdown=False, preload=False):
     mark("start")
     print("MEM heap %d" % (gc.mem_free() + gc.mem_alloc()))
     import boardrig
+    try:
+        import rp2  # noqa: F401  the simulated chip's (sim/rp2.py); a Pico's is in its ROM
+    except ImportError:
+        pass
     mark("sim")
     if preload or breakdown:
         for name in ORDER:

@@ -12,14 +12,12 @@
 # the queue, the playing motion, the line being checked (job), the settings.
 import commands
 import executor as _executor
-import homing
 import jog as _jog
 import kinematics
 import planner as _planner
 import pose
 import protocol as proto
 import receiver as _receiver
-import statics
 import status as _status
 import tasks as _tasks
 from planner import QUEUE_MAX
@@ -53,7 +51,7 @@ class App:
                  clock_us=None):
         self.params = params
         self.arm = arm = kinematics.Arm(params)
-        self.statics = statics.Statics(arm, params)
+        self._statics = None                # see statics
         self.jogger = _jog.Jog(arm)
         self.servos = servos
         # (joint index, servo) of the joints that have one, in joint order
@@ -108,6 +106,16 @@ class App:
             self.messages.append("calibration: " + cal_problem)
         self.q_cmd = pose.restore(self)
         self.q_plan = self.q_cmd
+
+    @property
+    def statics(self):
+        """The static torque model (statics.Statics), made on first use: a session without a
+        payload or a TORQUE query never needs it."""
+        st = self._statics
+        if st is None:
+            import statics
+            st = self._statics = statics.Statics(self.arm, self.params)
+        return st
 
     def banner(self):
         """Start-up lines (power-up and soft reset): GRBL senders wait for 'Grbl 1.1'."""
@@ -285,6 +293,7 @@ class App:
 
     # ------------------------------------------------------------------ stops and alarms
     def home(self):
+        import homing               # on first use: HOME is rare
         homing.start(self)
 
     def stop_here(self, refuse):

@@ -6,7 +6,6 @@
 # segments flow without a stop), the playing line's exit speed planned again whenever the
 # queue behind it changes (motion.plan_exit), the servo and l2 outputs, and the pose saved
 # once the arm has come to rest. Nothing here allocates per cycle beyond what the motions do.
-import homing
 import motion
 import planner as _planner
 import pose
@@ -47,6 +46,7 @@ class Executor:
                 app.scale = min(app.scale_target, app.scale + 0.2)
         m = app.motion
         if m is not None and m.kind == "home":
+            import homing           # loaded by App.home
             homing.step(app)
             self.outputs(dt)
             return
