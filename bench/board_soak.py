@@ -33,7 +33,8 @@ class CountingRig(boardrig.BoardRig):
 
     def __init__(self, chip):
         self.oks = self.errors = self.internal = self.memory = 0
-        boardrig.BoardRig.__init__(self, chip)
+        # the last few output lines only: 200 status reports would hold ~30 KB of the heap
+        boardrig.BoardRig.__init__(self, chip, keep=5)
 
     def write(self, line):
         if line == "ok":

@@ -29,16 +29,20 @@ def qemu_build():
     assert r.returncode == 0, "make qemu failed:\n" + (r.stdout + r.stderr)[-3000:]
 
 
-def measure(elf=vq.ELF, chip="esp32", breakdown=False) -> dict[str, int]:
-    """bench/board_memory.py's figures. Live bytes do not depend on the heap's size, so they are
-    taken on a 1 MB heap: the .mpy firmware does not always fit 192 KB (the soak below)."""
-    out = vq.run_script(f"import board_memory\nboard_memory.measure({chip!r}, {breakdown!r})", elf=elf,
-                        heap=vq.MAX_HEAP // 2, timeout=600)
+def measure(elf=vq.ELF, chip="esp32", breakdown=False, preload=False) -> dict[str, int]:
+    """bench/board_memory.py's figures (and "mods:<step>": the firmware modules loaded then, a
+    space-separated string). Live bytes do not depend on the heap's size, so they are taken on
+    a 1 MB heap."""
+    out = vq.run_script(f"import board_memory\nboard_memory.measure({chip!r}, {breakdown!r}, {preload!r})",
+                        elf=elf, heap=vq.MAX_HEAP // 2, timeout=600)
     mem = {}
     for line in out.splitlines():
         m = re.fullmatch(r"MEM (\S+) (-?\d+)", line.strip())
         if m:
             mem[m.group(1)] = int(m.group(2))
+        m = re.fullmatch(r"MODS (\S+) (.*)", line.strip())
+        if m:
+            mem["mods:" + m.group(1)] = m.group(2)
     assert "done" in mem, out[-2000:]
     return mem
 
@@ -80,21 +84,29 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 131 KB after boot as .mpy (measured "
-                                       "2026-12-16): imports 115 KB, main.boot() 16.5 KB")
+@pytest.mark.xfail(strict=True, reason="the firmware holds 119 KB after boot as .mpy (measured "
+                                       "2026-12-16): the modules a boot loads ~104 KB, "
+                                       "main.boot()'s objects 14.6 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="133 KB while jogging as .mpy (measured 2026-12-16)")
+@pytest.mark.xfail(strict=True, reason="121 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="162 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.95 KB a block")
+@pytest.mark.xfail(strict=True, reason="139 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 1.23 KB a block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
+
+
+def test_a_queued_gcode_block_holds_little(mpy):
+    """A queued G1 block holds what replays it (the checked line's plan, its first segment),
+    not the planned line's frame or points: 1.23 KB measured 2026-12-16 (2.1 KB before)."""
+    per_block = (mpy["queued16"] - mpy["boot"]) / 16
+    assert per_block <= 1400, per_block
 
 
 def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_path):
@@ -103,18 +115,38 @@ def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_pat
     f, m = own(frozen), own(mpy)
     for state in ("boot", "jog", "queued16"):
         assert f[state] <= LIMIT, (state, f)
-    modules = [p for p in sorted((ROOT / "firmware").glob("*.py")) if p.name != "main.py"]
+    loaded = mpy["mods:boot"].split()
+    assert loaded == frozen["mods:boot"].split()
+    modules = [ROOT / "firmware" / f"{n}.py" for n in loaded if n != "main"]
     mpy_bytes = sum(p.stat().st_size for p, _ in vq.compile_mpy(modules, tmp_path))
     assert m["boot"] - f["boot"] >= 0.75 * mpy_bytes, (m, f, mpy_bytes)
+
+
+def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
+    """What boot imports and forgets (params.py, the checks) or imports on first use (service.py,
+    statics, homing, coords) is not on the heap after boot, nor while jogging or streaming."""
+    for state in ("boot", "jog", "queued16"):
+        loaded = mpy["mods:" + state].split()
+        assert "app" in loaded and "gcode" in loaded, (state, loaded)
+        for lazy in ("params", "service", "statics", "homing", "coords"):
+            assert lazy not in loaded, (state, lazy, loaded)
+
+
+def test_the_memory_bench_knows_every_firmware_module():
+    """bench/board_memory.ORDER (preload=True, the per-module figures) lists every module."""
+    text = (ROOT / "bench" / "board_memory.py").read_text()
+    order = re.search(r"ORDER = \((.*?)\)", text, re.S).group(1)
+    names = set(re.findall(r'"(\w+)"', order))
+    assert names == {p.stem for p in (ROOT / "firmware").glob("*.py")}
 
 
 def test_the_breakdown_adds_up_to_the_boot():
     """main.boot()'s objects made one by one cost what main.boot() costs (within 1 KB)."""
     b = measure(breakdown=True)
-    m = measure()
-    parts = sum(b[k] - b[prev] for prev, k in zip(
-        ["plant", "part:params", "part:board", "part:servos", "part:axis", "part:app"],
-        ["part:params", "part:board", "part:servos", "part:axis", "part:app", "part:gcode"]))
+    m = measure(preload=True)
+    steps = ["plant", "part:params", "part:board", "part:servos", "part:axis", "part:app", "part:gcode",
+             "part:kept"]
+    parts = sum(b[k] - b[prev] for prev, k in zip(steps, steps[1:]))
     assert abs(parts - (m["boot"] - m["plant"])) <= 1024, (parts, m["boot"] - m["plant"])
 
 

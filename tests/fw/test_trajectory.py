@@ -213,3 +213,43 @@ def test_a_line_from_outside_the_limits_says_so_in_plain_words():
     line = trajectory.Line(a, q, R, (p[0] + 5.0, p[1], p[2]))
     assert not line.ok and line.status == "limit:q5", line.status
     assert line.reason.endswith(": the line starts outside the limits of q5"), line.reason
+
+
+def test_a_released_line_plays_the_same_points():
+    """A line waiting in the queue forgets its start frame (Line.release); played, it solves
+    exactly the points the kept line does, and a LineMotion steps through those same points
+    (as Line.points() gives them) cycle by cycle."""
+    import motion
+    a = arm()
+    q0 = a.to_internal((10, 5, -20, 15, 40, -25))
+    R0, p0 = a.fk(q0)
+    R1 = rotation.mul(rotation.rpy_to_R(0.0, 0.0, 10 * DEG), R0)
+    target = (p0[0] + 6.0, p0[1] - 4.0, p0[2] + 3.0)
+    kept = trajectory.Line(a, q0, R1, target)
+    assert kept.ok and kept.n > 5, kept.reason
+    released = trajectory.Line(a, q0, R1, target)
+    released.release()
+    assert released.R0 is None and released.p0 is None
+    want = [q for _, q in kept.points()]
+    assert [q for _, q in released.points()] == want
+    speeds, _ = trajectory.joint_limits(params())
+    seen = []
+    for drop in (False, True):
+        line = trajectory.Line(a, q0, R1, target)
+        m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
+        if drop:
+            line.release()           # as the planner does to a line that waits
+        pts = [m.qa]
+        q = q0
+        out = []
+        for _ in range(2000):
+            if m.done:
+                break
+            q = m.next(q, 0.02)
+            out.append(q)
+            if m.qa is not pts[-1]:
+                pts.append(m.qa)
+        assert m.done
+        assert pts == want[:len(pts)] and len(pts) >= len(want) - 1, (len(pts), len(want))
+        seen.append(out)
+    assert seen[0] == seen[1]
