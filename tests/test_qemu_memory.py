@@ -165,11 +165,9 @@ def _soak_ok(res: dict[str, str], cycles: int) -> None:
     assert int(res["most_live"]) < int(res["heap"]), res
 
 
-@pytest.mark.xfail(strict=True, reason="MemoryError: the .mpy firmware does not fit 192 KB (at "
-                                       "boot in params.load, or after ~200 cycles with 16 G-code "
-                                       "blocks queued: 162 KB live; 2026-12-16)")
 def test_soak_of_mixed_commands_without_memory_error():
-    """On the board's heap (192 KB + the simulated arm's share), the firmware as .mpy files."""
+    """On the board's heap (192 KB + the simulated arm's share), the firmware as .mpy files
+    (20 000 cycles measured 2026-12-16: no MemoryError, at most 159 KB live with the sim)."""
     _soak_ok(soak(vq.ELF, SOAK_CYCLES), SOAK_CYCLES)
 
 
