@@ -37,8 +37,11 @@ else:  # CPython, for tools that import this module
 
 
 def _write(line):
+    # "\n", not "\r\n": a board's stdout (rp2, esp32, qemu) sends each "\n" as "\r\n", so
+    # "\r\n" would reach a sender as "\r\r\n"; the virtual board's pty does the same for the
+    # unix port (host/vboard.py). GRBL's line end on the wire: "ok\r\n".
     sys.stdout.write(line)
-    sys.stdout.write("\r\n")
+    sys.stdout.write("\n")
 
 
 def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=None):

@@ -269,10 +269,10 @@ class PicoSim:
         return found[0]
 
     def command(self, line: str, timeout: float = 5.0) -> str:
-        """Send one protocol line, return the lines up to its answer (ok / error:N)."""
+        """Send one protocol line, return the lines up to its answer (ok / error:N and its text)."""
         since = len(self.serial)
         self.write(line.encode() + b"\n")
-        m = self.expect(rb"(?m)^(ok|error:\d+)\r*$", timeout, since)
+        m = self.expect(rb"(?m)^(ok|error:\d+)( [^\r\n]*)?\r*$", timeout, since)
         return bytes(self.serial[since:m.end()]).decode(errors="replace")
 
     def status(self, timeout: float = 1.0) -> str:

@@ -101,6 +101,44 @@ def test_the_image_boots_its_frozen_firmware_on_the_real_port(pico):
     assert out.splitlines()[-1].strip() == "RobotWorks"   # and the parameters, are frozen
 
 
+def test_lines_end_in_cr_lf_on_the_wire(pico):
+    # the rp2 port's stdout sends each "\n" as "\r\n": a firmware writing "\r\n" would give
+    # a sender "ok\r\r\n" (an empty line after every answer)
+    since = len(pico.serial)
+    pico.write(b"$I\n?")
+    pico.expect(rb"\[VER:[^\r\n]*\]\r\n\[OPT:[^\r\n]*\]\r\nok\r\n", 1.0, since)
+    pico.expect(rb">\r\n", 1.0, since)
+    assert b"\r\r\n" not in pico.serial, bytes(pico.serial)   # banner, answers, REPL, all of it
+    assert not re.search(rb"[^\r]\n", bytes(pico.serial[since:]))
+
+
+def test_the_frozen_parameters_are_the_default_and_a_file_overrides_them():
+    s = booted()
+    try:
+        def setting(n: int) -> str:
+            return re.search(r"\$%d=([^\r\n]*)" % n, s.command("$$")).group(1)
+        assert setting(25) == "%.3f" % (PARAMS["axis"]["home_speed_mm_s"] * 60)   # frozen
+        p = dict(PARAMS)
+        p["axis"] = dict(PARAMS["axis"], home_speed_mm_s=12.5)
+        s.exec_raw("f=open('shared_params.json','w');f.write(%r);f.close()" % json.dumps(p))
+        s.resume()
+        assert setting(25) == "750.000"                      # the flash's file wins
+        s.exec_raw("f=open('shared_params.json','w');f.write('{broken');f.close()")
+        since = len(s.serial)
+        s.write(b"\x02")
+        s.expect(rb">>> ", 1.0, since)
+        s.write(b"\x04")                                     # soft reset: main.py again
+        s.expect(rb"ALARM:12\r\n\[MSG:bad parameters, outputs off: shared_params.json: "
+                 rb"not valid JSON[^\r\n]*\]\r\n[\s\S]*>>> ", 2.0, since)
+        assert b"Grbl" not in s.serial[since:]               # refused, not replaced by the default
+        assert s.exec_raw("print(open('shared_params.json').read())").strip() == "{broken"
+        s.exec_raw("import os; os.remove('shared_params.json')")
+        s.resume()
+        assert setting(25) == "%.3f" % (PARAMS["axis"]["home_speed_mm_s"] * 60)   # frozen again
+    finally:
+        s.close()
+
+
 def test_pio_quadrature_counts_every_edge_at_50_mm_s():
     # 7 V on the motor: the carriage reaches 50 mm/s against its friction and load
     s = booted(plant={"supply_V": 7.0})

@@ -137,6 +137,46 @@ def test_the_dead_man_stops_a_continuous_jog():
         s.close()
 
 
+def test_homing_finds_the_end_stop_and_the_e_stop_alarms_on_their_pins():
+    # the carriage truly at l2 = 5 mm where the firmware (no pose.json) counts from 0
+    s = booted(pose=[0.0, 5.0, 0.0, 0.0, 30.0, 0.0])
+    try:
+        low = [s.plant.l2]
+        poll = [s.cycle]
+
+        def homed() -> bool:
+            # the carriage's lowest point every millisecond; `?` at 20 Hz, as a sender polls
+            # (a `?` every millisecond starves the axis loop: the switch is then seen late)
+            low[0] = min(low[0], s.plant.l2)
+            if s.cycle < poll[0]:
+                return False
+            poll[0] = s.cycle + HZ // 20
+            return s.status().startswith("<Idle")
+        assert s.command("HOME").rstrip().endswith("ok")
+        s.run_until(homed, PARAMS["axis"]["home_timeout_s"], "the homing")
+        assert low[0] <= PARAMS["axis"]["endstop_mm"]          # it reached the switch
+        # zeroed on the true switch: the firmware's l2 is the carriage's within one count and
+        # the switch's travel in one axis period at the slow homing speed
+        s.advance(0.3)
+        fw_l2 = float(re.search(r"\|Q:[^,]+,([^,]+),", s.status()).group(1))
+        slip = PARAMS["axis"]["home_slow_mm_s"] / PARAMS["control"]["axis_rate_hz"]
+        assert abs(s.plant.l2 - fw_l2) <= 1.0 / 140.0 + slip, (s.plant.l2, fw_l2)
+        s.pin_log = []
+        assert s.command("MOVEJ 80 0 -60 70 -50 60").rstrip().endswith("ok")
+        s.advance(0.1)
+        assert servo_changes(s, s.cycle - HZ // 20), "moving before the e-stop"
+        since, pressed = len(s.serial), s.cycle
+        s.plant.press_estop()
+        s.expect(rb"ALARM:10\r\n\[MSG:emergency stop\]\r\n", 2 * CYCLE_S, since)
+        s.advance(0.3)
+        late = servo_changes(s, pressed)
+        assert not late or (max(late) - pressed) / HZ <= CYCLE_S, (max(late) - pressed) / HZ
+        assert s.status().startswith("<Alarm")
+        assert s.command("MOVEJ 0 0 0 0 30 0").rstrip().split("\n")[-1].startswith("error:9")
+    finally:
+        s.close()
+
+
 def test_a_reset_keeps_calibration_tasks_and_the_pose():
     s = booted()
     try:
