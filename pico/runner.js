@@ -52,6 +52,7 @@ const PROGRAM_CYCLES_PER_PAGE = Math.round(0.0004 * HZ);
 const PAD_RESET = 0x56;                              // IE, 4 mA, pull-down, Schmitt
 const FUNC_PWM = 4;
 const FUNC_SIO = 5;
+const FUNC_PIO0 = 6;                                 // PIO1 is 7
 
 const log = (msg) => process.stderr.write(`runner: ${msg}\n`);
 console.log = console.info = console.debug = (...a) => process.stderr.write(a.join(' ') + '\n');
@@ -154,13 +155,31 @@ function wrapGpioSet(orig) {
   };
 }
 
-function reportEdge(gpio) {
+function reportEdge(gpio, at = T) {
   const pin = mcu.gpio[gpio];
   const level = pin.outputEnable ? (pin.outputValue ? 1 : 0) : -1;
   if (watched.get(gpio) !== level) {
     watched.set(gpio, level);
-    send(`E ${T} ${gpio} ${level}`);
+    send(`E ${at} ${gpio} ${level}`);
   }
+}
+
+// Watched pins on this PIO block's function: their edges are reported at the PIO clock that
+// made them (a bit mask of GPIOs; 0 when none, the usual case, which costs nothing).
+function pioWatchMask(blk) {
+  if (!watched.size) return 0;
+  const func = FUNC_PIO0 + pioBlocks.indexOf(blk);
+  let mask = 0;
+  for (const g of watched.keys()) if (mcu.gpio[g].functionSelect === func) mask |= 1 << g;
+  return mask;
+}
+
+function pioEdges(blk, mask, at) {
+  const p = blk.pio;
+  const out = (p.pinValues & mask) | ((p.pinDirections & mask) * 2 ** 30);
+  if (out === blk.lastOut) return;
+  blk.lastOut = out;
+  for (let g = 0; g < 30; g++) if (mask & (1 << g)) reportEdge(g, Math.ceil(at));
 }
 
 // VREG_AND_CHIP_RESET, which the library leaves unimplemented (reads 0xffffffff): the boot
@@ -253,7 +272,8 @@ function smClock(sm) {
 function smState(sm) {
   const rx = sm.rxFIFO, tx = sm.txFIFO;
   let s = `${sm.pc},${sm.x},${sm.y},${sm.inputShiftReg},${sm.inputShiftCount},${sm.outputShiftReg},` +
-    `${sm.outputShiftCount},${sm.waiting},${sm.pio.irq},${rx.itemCount},${tx.itemCount}`;
+    `${sm.outputShiftCount},${sm.waiting},${sm.pio.irq},${rx.itemCount},${tx.itemCount},` +
+    `${sm.pio.pinValues},${sm.pio.pinDirections}`;     // (a loop may toggle a pin: not the same)
   for (let i = 0; i < rx.itemCount; i++) s += ',' + rx.buffer[(rx.start + i) % rx.buffer.length];
   for (let i = 0; i < tx.itemCount; i++) s += ',' + tx.buffer[(tx.start + i) % tx.buffer.length];
   return s;
@@ -261,12 +281,14 @@ function smState(sm) {
 
 function stepBlock(blk, upTo) {
   const { sms } = blk;
+  const mask = pioWatchMask(blk);
   if (sms.length === 1) {
     const sm = sms[0];
     // a lone machine whose whole state repeats at its wrap target loops unchanged until an
-    // input or the CPU changes something: skip whole loops
+    // input or the CPU changes something: skip whole loops (not while its pins' edges are
+    // watched: a loop may toggle them)
     while (sm.at <= upTo) {
-      if (sm.pc === sm.wrapBottom && !sm.waiting && !sm.execValid) {
+      if (!mask && sm.pc === sm.wrapBottom && !sm.waiting && !sm.execValid) {
         const st = smState(sm);
         if (sm.snap && sm.snap.st === st && sm.at > sm.snap.at) {
           const period = sm.at - sm.snap.at;
@@ -278,14 +300,18 @@ function stepBlock(blk, upTo) {
           sm.snap = { st, at: sm.at };
         }
       }
+      const at = sm.at;
       sm.at += smClock(sm) * sm.div;
+      if (mask) pioEdges(blk, mask, at);
     }
   } else {
     for (;;) {
       let next = null;
       for (const sm of sms) if (sm.at <= upTo && (next === null || sm.at < next.at)) next = sm;
       if (next === null) break;
+      const at = next.at;
       next.at += smClock(next) * next.div;
+      if (mask) pioEdges(blk, mask, at);
     }
   }
   blk.pio.checkChangedPins();

@@ -41,6 +41,51 @@ def servo_changes(sim, since_cycle: int) -> list[int]:
     return [c for c, g, _ in sim.pin_log if g in pins and c > since_cycle]
 
 
+# A PIO square wave at a fractional clock divider (125 MHz / 2 MHz = 62.5) with delays: 64 PIO
+# clocks a period, 4000 cycles; a 1 kHz machine.Timer; the pads as the SDK leaves them
+EMULATOR_RUN = """
+import rp2, machine, time
+pads = [machine.mem32[0x4001c004 + 4 * g] for g in (0, 22, 25, 26, 29)]
+@rp2.asm_pio(set_init=rp2.PIO.OUT_LOW)
+def square():
+    set(pins, 1) [31]
+    set(pins, 0) [31]
+sm = rp2.StateMachine(0, square, freq=2000000, set_base=machine.Pin(22))
+n = [0]
+def tick(t):
+    n[0] += 1
+t0 = time.ticks_us()
+tim = machine.Timer(freq=1000, callback=tick)
+sm.active(1)
+time.sleep_ms(100)
+tim.deinit()
+dt = time.ticks_diff(time.ticks_us(), t0)
+sm.active(0)
+print('PADS', ' '.join('%x' % v for v in pads))
+print('TIMER', n[0], dt)
+"""
+
+
+def test_pio_clock_divider_and_delays_timer_irqs_and_pads():
+    s = booted()
+    try:
+        s.watch(22)
+        out = s.exec_raw(EMULATOR_RUN)
+        ed = [(c, lv) for c, g, lv in s.edges if g == 22]
+        rises = [c for c, lv in ed if lv == 1]
+        highs = [c2 - c1 for (c1, l1), (c2, l2) in zip(ed, ed[1:]) if l1 == 1 and l2 == 0]
+        assert len(rises) >= 0.09 * HZ / 4000, len(rises)          # all of the 100 ms
+        assert set(np.diff(rises)) == {4000}, sorted(set(np.diff(rises)))   # 64 x 62.5 cycles
+        assert set(highs) == {2000}, sorted(set(highs))
+        # pads: the silicon's reset state (input enabled, pull-down), and IE off on the ADC
+        # pins 26-29, which pico-sdk's runtime_init_rp2040_gpio_ie_disable clears
+        assert re.search(r"PADS 56 56 56 16 16", out), out
+        n, dt = (int(v) for v in re.search(r"TIMER (\d+) (\d+)", out).groups())
+        assert abs(n - dt / 1000) <= 1, (n, dt)                      # 1 kHz in emulated time
+    finally:
+        s.close()
+
+
 def test_servo_pulses_on_the_pins_match_the_commanded_angles():
     s = booted()
     try:
@@ -254,7 +299,12 @@ def test_the_flash_folder_keeps_the_filesystem_and_the_arm(tmp_path):
             while seen.count(b"ok") < 2 and time.monotonic() < end:
                 seen += sp.read(4096)
             assert seen.count(b"ok") == 2, seen
-            time.sleep(3)
+            # the move done (the plant's pose is kept when the board stops)
+            end = time.monotonic() + 60
+            while not re.search(rb"<Idle\|[^>]*\|Q:20\.000,", seen) and time.monotonic() < end:
+                sp.write(b"?")
+                seen += sp.read(4096)
+            assert re.search(rb"<Idle\|[^>]*\|Q:20\.000,", seen), seen[-300:]
         finally:
             sp.close()
     assert (flash / "flash.img").stat().st_size == 1408 * 1024
@@ -296,7 +346,6 @@ def test_host_flash_onto_a_blank_pico_then_stream_and_console(tmp_path):
                            input="MOVEJ 0 0 0 0 30 0\n", capture_output=True, text=True,
                            timeout=300, cwd=ROOT)
         assert r.returncode == 0, r.stdout + r.stderr
-        time.sleep(1)
         pts = np.array([[float(v) for v in line.split()[1:]]
                         for line in trace.read_text().splitlines() if line.strip()])
         assert len(pts) > 50
