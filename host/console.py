@@ -215,13 +215,24 @@ class Link:
         prompt; the firmware answers it 'ok', which is drained."""
         self.write(b"\r?")
         end = time.monotonic() + timeout
+        status = answered = False
         while time.monotonic() < end:
             line = self.next_line(0.05)
-            if line is not None and Status.parse(line) is not None:
+            if line is not None:
+                if Status.parse(line) is not None:
+                    status = True
+                elif is_final(line):
+                    answered = True
+            # the empty line's "ok" may come after the report (a slow board or USB): it is
+            # waited for, else the next command would take it for its own answer
+            if status and answered:
                 self.drain()
                 return "firmware"
-            if self.at_repl:
+            if not status and self.at_repl:
                 return "repl"
+        if status:
+            self.drain()
+            return "firmware"
         return "silent"
 
     def restart_firmware(self, timeout: float = 15.0) -> bool:
