@@ -41,6 +41,51 @@ def servo_changes(sim, since_cycle: int) -> list[int]:
     return [c for c, g, _ in sim.pin_log if g in pins and c > since_cycle]
 
 
+# A PIO square wave at a fractional clock divider (125 MHz / 2 MHz = 62.5) with delays: 64 PIO
+# clocks a period, 4000 cycles; a 1 kHz machine.Timer; the pads as the SDK leaves them
+EMULATOR_RUN = """
+import rp2, machine, time
+pads = [machine.mem32[0x4001c004 + 4 * g] for g in (0, 22, 25, 26, 29)]
+@rp2.asm_pio(set_init=rp2.PIO.OUT_LOW)
+def square():
+    set(pins, 1) [31]
+    set(pins, 0) [31]
+sm = rp2.StateMachine(0, square, freq=2000000, set_base=machine.Pin(22))
+n = [0]
+def tick(t):
+    n[0] += 1
+t0 = time.ticks_us()
+tim = machine.Timer(freq=1000, callback=tick)
+sm.active(1)
+time.sleep_ms(100)
+tim.deinit()
+dt = time.ticks_diff(time.ticks_us(), t0)
+sm.active(0)
+print('PADS', ' '.join('%x' % v for v in pads))
+print('TIMER', n[0], dt)
+"""
+
+
+def test_pio_clock_divider_and_delays_timer_irqs_and_pads():
+    s = booted()
+    try:
+        s.watch(22)
+        out = s.exec_raw(EMULATOR_RUN)
+        ed = [(c, lv) for c, g, lv in s.edges if g == 22]
+        rises = [c for c, lv in ed if lv == 1]
+        highs = [c2 - c1 for (c1, l1), (c2, l2) in zip(ed, ed[1:]) if l1 == 1 and l2 == 0]
+        assert len(rises) >= 0.09 * HZ / 4000, len(rises)          # all of the 100 ms
+        assert set(np.diff(rises)) == {4000}, sorted(set(np.diff(rises)))   # 64 x 62.5 cycles
+        assert set(highs) == {2000}, sorted(set(highs))
+        # pads: the silicon's reset state (input enabled, pull-down), and IE off on the ADC
+        # pins 26-29, which pico-sdk's runtime_init_rp2040_gpio_ie_disable clears
+        assert re.search(r"PADS 56 56 56 16 16", out), out
+        n, dt = (int(v) for v in re.search(r"TIMER (\d+) (\d+)", out).groups())
+        assert abs(n - dt / 1000) <= 1, (n, dt)                      # 1 kHz in emulated time
+    finally:
+        s.close()
+
+
 def test_servo_pulses_on_the_pins_match_the_commanded_angles():
     s = booted()
     try:
@@ -137,6 +182,46 @@ def test_the_dead_man_stops_a_continuous_jog():
         s.close()
 
 
+def test_homing_finds_the_end_stop_and_the_e_stop_alarms_on_their_pins():
+    # the carriage truly at l2 = 5 mm where the firmware (no pose.json) counts from 0
+    s = booted(pose=[0.0, 5.0, 0.0, 0.0, 30.0, 0.0])
+    try:
+        low = [s.plant.l2]
+        poll = [s.cycle]
+
+        def homed() -> bool:
+            # the carriage's lowest point every millisecond; `?` at 20 Hz, as a sender polls
+            # (a `?` every millisecond starves the axis loop: the switch is then seen late)
+            low[0] = min(low[0], s.plant.l2)
+            if s.cycle < poll[0]:
+                return False
+            poll[0] = s.cycle + HZ // 20
+            return s.status().startswith("<Idle")
+        assert s.command("HOME").rstrip().endswith("ok")
+        s.run_until(homed, PARAMS["axis"]["home_timeout_s"], "the homing")
+        assert low[0] <= PARAMS["axis"]["endstop_mm"]          # it reached the switch
+        # zeroed on the true switch: the firmware's l2 is the carriage's within one count and
+        # the switch's travel in one axis period at the slow homing speed
+        s.advance(0.3)
+        fw_l2 = float(re.search(r"\|Q:[^,]+,([^,]+),", s.status()).group(1))
+        slip = PARAMS["axis"]["home_slow_mm_s"] / PARAMS["control"]["axis_rate_hz"]
+        assert abs(s.plant.l2 - fw_l2) <= 1.0 / 140.0 + slip, (s.plant.l2, fw_l2)
+        s.pin_log = []
+        assert s.command("MOVEJ 80 0 -60 70 -50 60").rstrip().endswith("ok")
+        s.advance(0.1)
+        assert servo_changes(s, s.cycle - HZ // 20), "moving before the e-stop"
+        since, pressed = len(s.serial), s.cycle
+        s.plant.press_estop()
+        s.expect(rb"ALARM:10\r\n\[MSG:emergency stop\]\r\n", 2 * CYCLE_S, since)
+        s.advance(0.3)
+        late = servo_changes(s, pressed)
+        assert not late or (max(late) - pressed) / HZ <= CYCLE_S, (max(late) - pressed) / HZ
+        assert s.status().startswith("<Alarm")
+        assert s.command("MOVEJ 0 0 0 0 30 0").rstrip().split("\n")[-1].startswith("error:9")
+    finally:
+        s.close()
+
+
 def test_a_reset_keeps_calibration_tasks_and_the_pose():
     s = booted()
     try:
@@ -214,7 +299,12 @@ def test_the_flash_folder_keeps_the_filesystem_and_the_arm(tmp_path):
             while seen.count(b"ok") < 2 and time.monotonic() < end:
                 seen += sp.read(4096)
             assert seen.count(b"ok") == 2, seen
-            time.sleep(3)
+            # the move done (the plant's pose is kept when the board stops)
+            end = time.monotonic() + 60
+            while not re.search(rb"<Idle\|[^>]*\|Q:20\.000,", seen) and time.monotonic() < end:
+                sp.write(b"?")
+                seen += sp.read(4096)
+            assert re.search(rb"<Idle\|[^>]*\|Q:20\.000,", seen), seen[-300:]
         finally:
             sp.close()
     assert (flash / "flash.img").stat().st_size == 1408 * 1024
@@ -256,7 +346,6 @@ def test_host_flash_onto_a_blank_pico_then_stream_and_console(tmp_path):
                            input="MOVEJ 0 0 0 0 30 0\n", capture_output=True, text=True,
                            timeout=300, cwd=ROOT)
         assert r.returncode == 0, r.stdout + r.stderr
-        time.sleep(1)
         pts = np.array([[float(v) for v in line.split()[1:]]
                         for line in trace.read_text().splitlines() if line.strip()])
         assert len(pts) > 50
