@@ -218,15 +218,17 @@ def fill_image(image: Path, files: Iterable[tuple[Path, str]], elf: Path = ELF) 
         q.exec("\n".join(lines), timeout=120)
 
 
-def compile_mpy(sources: Iterable[Path], out: Path) -> list[tuple[Path, str]]:
+def compile_mpy(sources: Iterable[Path], out: Path, opt: str | None = None) -> list[tuple[Path, str]]:
     """Each source compiled by the build's mpy-cross (-march=armv6m, flash.MPY_OPT as `python -m
-    host flash` does) into out: (mpy, name)."""
+    host flash` does, or opt) into out: (mpy, name). Tests take opt="-O0": -O1 and up drop
+    every assert statement, and a test's asserts are what it checks."""
     from host.flash import MPY_OPT
     out.mkdir(parents=True, exist_ok=True)
     items = []
     for src in sources:
         dest = out / (src.stem + ".mpy")
-        r = subprocess.run([str(MPY_CROSS), MPY_OPT, "-march=armv6m", "-s", src.name, "-o", str(dest), str(src)],
+        r = subprocess.run([str(MPY_CROSS), MPY_OPT if opt is None else opt, "-march=armv6m", "-s", src.name,
+                            "-o", str(dest), str(src)],
                            capture_output=True, text=True, timeout=60)
         if r.returncode != 0:
             raise QemuError(f"mpy-cross failed on {src.name}: {(r.stderr or r.stdout).strip()[-200:]}")
@@ -292,7 +294,7 @@ def run_script(source: str, image: Path | None = None, extra: Sequence[Path] = (
         flash = Path(tmp) / FLASH_IMAGE
         shutil.copyfile(image or firmware_image(elf=elf), flash)
         if extra:
-            fill_image(flash, compile_mpy(extra, Path(tmp) / "mpy"), elf)
+            fill_image(flash, compile_mpy(extra, Path(tmp) / "mpy", opt="-O0"), elf)   # their asserts kept
         with QemuProcess(elf, heap=heap, flash=flash, icount=icount, settings=settings) as q:
             q.raw_repl()
             return q.exec(source, timeout=timeout)

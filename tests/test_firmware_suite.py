@@ -172,9 +172,10 @@ def suite_image() -> Path:
 
     def items(tmp: Path) -> list[tuple[Path, str]]:
         out = [(p, "lib/" + n) for p, n in vq.compile_mpy(fw, tmp / "fw")]
-        out += [(p, "tests/fw/" + n) for p, n in vq.compile_mpy(tests, tmp / "tests")]
+        # the tests keep their asserts (-O0); the firmware as `host flash` compiles it
+        out += [(p, "tests/fw/" + n) for p, n in vq.compile_mpy(tests, tmp / "tests", opt="-O0")]
         return out + [(ROOT / "shared_params.json", "shared_params.json")]
-    return vq.cached_image("fwtests", items, fw + tests + [ROOT / "shared_params.json"])
+    return vq.cached_image("fwtests-O0", items, fw + tests + [ROOT / "shared_params.json"])
 
 
 def run_qemu(module: str, cpu_limit: float | None) -> Outcome:
@@ -334,6 +335,26 @@ def test_firmware_imports_nothing_micropython_lacks():
     assert sources
     for src in sources:
         assert not banned_imports(src.read_text(), src.name), (src.name, banned_imports(src.read_text()))
+
+
+def test_firmware_has_no_assert_statements():
+    """`host flash` compiles with -O3, which drops assert statements: a check the firmware
+    needs must be an if and a raise."""
+    import ast
+    for src in sorted(FIRMWARE.glob("*.py")):
+        found = [n.lineno for n in ast.walk(ast.parse(src.read_text())) if isinstance(n, ast.Assert)]
+        assert not found, f"{src.name}: assert at lines {found}"
+
+
+def test_the_qemu_suite_keeps_the_tests_asserts(tmp_path):
+    """tests/fw compiled for the board still fail when an assert does (-O0; -O3 dropped them
+    and the suite on the qemu board checked nothing an assert checks)."""
+    from host import vboard_qemu as vq
+    t = tmp_path / "t.py"
+    t.write_text("def f():\n    assert False, 'kept'\n")
+    (mpy, _), = vq.compile_mpy([t], tmp_path / "o0", opt="-O0")
+    (mpy3, _), = vq.compile_mpy([t], tmp_path / "o3", opt="-O3")
+    assert b"kept" in mpy.read_bytes() and b"kept" not in mpy3.read_bytes()
 
 
 def test_import_ban_sees_every_name():
