@@ -18,7 +18,7 @@
 import gc
 import sys
 
-ORDER = ("compat", "rotation", "rigm", "jog", "igm", "kinematics", "ramp", "motion", "protocol",
+ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "igm", "ramp", "motion", "protocol",
          "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "homing",
          "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
          "axis", "board", "gcode", "main")   # every firmware module, each after those it imports

@@ -9,38 +9,10 @@
 from math import atan2, cos, pi, sin, sqrt
 
 import rotation
+from kinematics import ELBOW_EPS, EPS, SHOULDER_REL, WRIST_EPS, float_eps, thresholds  # noqa: F401
 
 _PI = pi
 _wrap = rotation.wrap
-
-
-def float_eps(one=1.0):
-    """This interpreter's machine epsilon: the gap between 1.0 and the next float, found by
-    halving (2^-23 with single-precision floats, 2^-52 with double). `one` sets the type.
-    float_eps() -> 2.220446049250313e-16 on CPython."""
-    e = one
-    while one + e * 0.5 != one:
-        e = e * 0.5
-    return e
-
-
-def thresholds(eps):
-    """(WRIST_EPS, ELBOW_EPS, SHOULDER_REL) for a float of machine epsilon eps
-    (docs/float32.md, "IGM bands"):
-    - WRIST_EPS: below this sin q5 the wrist is singular (q4 and q6 coupled). 128 eps:
-      16x the rounding noise of sin q5 (<= 8 eps), and the branch built there moves the
-      tool point by at most L4 WRIST_EPS (8e-4 mm in single, 2e-12 mm in double precision).
-    - ELBOW_EPS: below this |cos q3| the height no longer tells q3 from its mirror (the
-      rounding noise of cos q3 is sqrt(2 * 4 eps)): sqrt(64 eps), where taking any q3 of the
-      band moves the wrist centre by at most L3 * 32 eps.
-    - SHOULDER_REL: the wrist centre is on z0 (q1 free) within SHOULDER_REL times the lengths
-      summed into its horizontal distance (L3 + 2 L4 + the l2 travel, Arm._r_eps): 16 eps,
-      8x that distance's rounding noise; choosing q1 there moves it by at most as much."""
-    return 128.0 * eps, sqrt(64.0 * eps), 16.0 * eps
-
-
-EPS = float_eps()
-WRIST_EPS, ELBOW_EPS, SHOULDER_REL = thresholds(EPS)
 
 
 def solve(arm, R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):

@@ -10,9 +10,8 @@
 #   6  q6         L4    0     0
 # Internal units: q = (q1 rad, l2 mm, q3..q6 rad); positions mm; R as three row tuples.
 # Plain floats and math: the same file runs on the board, the MicroPython unix port and CPython.
-from math import cos, pi, sin
+from math import cos, pi, sin, sqrt
 
-import igm
 import rotation
 
 from compat import const
@@ -25,13 +24,39 @@ ELBOW = "elbow"        # case 1: cos q3 = 0 (q3 = +-90 deg)
 WRIST = "wrist"        # case 2: sin q5 = 0 (q5 = 0 or 180 deg)
 SHOULDER = "shoulder"  # case 3: l2 + L3 cos q3 = 0 (wrist centre on the z0 axis)
 
-# below this sin q5 the IGM treats the wrist as singular: 128 machine epsilons of this
-# interpreter's float (1.5e-5 in single, 2.8e-14 in double precision; igm.thresholds)
-WRIST_EPS = igm.WRIST_EPS
+# the IGM's bands come from this interpreter's float (docs/float32.md); here, not in igm.py,
+# so that the Arm's limits can use them without loading the IGM
+def float_eps(one=1.0):
+    """This interpreter's machine epsilon: the gap between 1.0 and the next float, found by
+    halving (2^-23 with single-precision floats, 2^-52 with double). `one` sets the type.
+    float_eps() -> 2.220446049250313e-16 on CPython."""
+    e = one
+    while one + e * 0.5 != one:
+        e = e * 0.5
+    return e
+
+
+def thresholds(eps):
+    """(WRIST_EPS, ELBOW_EPS, SHOULDER_REL) for a float of machine epsilon eps
+    (docs/float32.md, "IGM bands"):
+    - WRIST_EPS: below this sin q5 the wrist is singular (q4 and q6 coupled). 128 eps:
+      16x the rounding noise of sin q5 (<= 8 eps), and the branch built there moves the
+      tool point by at most L4 WRIST_EPS (8e-4 mm in single, 2e-12 mm in double precision).
+    - ELBOW_EPS: below this |cos q3| the height no longer tells q3 from its mirror (the
+      rounding noise of cos q3 is sqrt(2 * 4 eps)): sqrt(64 eps), where taking any q3 of the
+      band moves the wrist centre by at most L3 * 32 eps.
+    - SHOULDER_REL: the wrist centre is on z0 (q1 free) within SHOULDER_REL times the lengths
+      summed into its horizontal distance (L3 + 2 L4 + the l2 travel, Arm._r_eps): 16 eps,
+      8x that distance's rounding noise; choosing q1 there moves it by at most as much."""
+    return 128.0 * eps, sqrt(64.0 * eps), 16.0 * eps
+
+
+EPS = float_eps()
+WRIST_EPS, ELBOW_EPS, SHOULDER_REL = thresholds(EPS)
 # limit_violation's default tolerance: 8 ulps of pi, the degrees-to-rad rounding of a limit
 # and of a joint value plus the limits' inward rounding (Arm.__init__): 3e-6 rad in single,
 # 5.6e-15 in double precision
-LIMIT_TOL = 8.0 * igm.EPS * pi
+LIMIT_TOL = 8.0 * EPS * pi
 
 _wrap = rotation.wrap
 
@@ -63,7 +88,7 @@ class Arm:
             # degrees to rad, rounded inward by an ulp or two: in single precision the
             # float nearest 90 deg lies past it, on the far side of the elbow singularity
             # (cos q3 = -4.4e-8), where the linearised motion of the wrist centre reverses
-            e = igm.EPS
+            e = EPS
             v = joints[i]["min"] * DEG
             lo.append(v + (v if v > 0 else -v) * e)
             v = joints[i]["max"] * DEG
@@ -76,8 +101,8 @@ class Arm:
         self._lo = tuple(lo[i] - tol[i] for i in range(6))
         self._hi = tuple(hi[i] + tol[i] for i in range(6))
         # the wrist centre is on z0 (IGM case 3) below this distance, mm: the float's
-        # resolution of it (igm.thresholds), from the lengths summed into it
-        self._r_eps = igm.SHOULDER_REL * (self.L3 + 2.0 * self.L4 + max(-lo[1], hi[1]))
+        # resolution of it (thresholds), from the lengths summed into it
+        self._r_eps = SHOULDER_REL * (self.L3 + 2.0 * self.L4 + max(-lo[1], hi[1]))
 
     # ---------------------------------------------------------------- units
     def to_internal(self, q_user):
@@ -293,11 +318,17 @@ class Arm:
         return tuple(out)
 
     # ---------------------------------------------------------------- IGM
-    # Arm.ik(R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False) and
-    # Arm.why(R, p, tol_mm=1e-3, tol_rot=1e-3): the solution tree's functions in igm.py,
-    # bound here as methods (no extra call on the way in; docstrings there)
-    ik = igm.solve
-    why = igm.why
+    # the solution tree is in igm.py (docstrings there), imported on first use: most
+    # sessions jog and stream lines (RIGM) and never solve a pose in closed form
+    def ik(self, R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):
+        """igm.solve: every valid q (rad, mm) that puts the tool at (R, p)."""
+        import igm
+        return igm.solve(self, R, p, q_near, limits, tol_mm, tol_rot, verify)
+
+    def why(self, R, p, tol_mm=1e-3, tol_rot=1e-3):
+        """igm.why: why (R, p) has no solution."""
+        import igm
+        return igm.why(self, R, p, tol_mm, tol_rot)
 
     def distance(self, a, b):
         """Distance between two configurations: wrapped angle differences in rad, and the
