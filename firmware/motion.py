@@ -104,7 +104,9 @@ class LineMotion:
             self.qb = None
             self.done = True
             return
-        self.qb = line._next(self.qa, self._q0, k, True)[0]
+        # the last point is the checked end, which replaying its solve gives again: a queued
+        # one-segment line (a short G-code block) holds no second copy of it
+        self.qb = line.q_end if k == line.segments else line._next(self.qa, self._q0, k, True)[0]
         t = self.t_path
         qa = self.qa
         qb = self.qb

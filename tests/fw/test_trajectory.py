@@ -253,3 +253,19 @@ def test_a_released_line_plays_the_same_points():
         assert pts == want[:len(pts)] and len(pts) >= len(want) - 1, (len(pts), len(want))
         seen.append(out)
     assert seen[0] == seen[1]
+
+
+def test_a_line_s_last_point_is_its_checked_end():
+    """Replaying the last point's solve gives the checked end exactly, so a LineMotion takes
+    line.q_end itself for it: a queued one-segment line (a short G-code block) holds one copy."""
+    import motion
+    a = arm()
+    q0 = a.to_internal((10, 5, -20, 15, 40, -25))
+    R0, p0 = a.fk(q0)
+    speeds, _ = trajectory.joint_limits(params())
+    for dx, n_min in ((0.6, 2), (6.0, 6)):
+        line = trajectory.Line(a, q0, R0, (p0[0] + dx, p0[1] - 0.3, p0[2]))
+        assert line.ok and line.n >= n_min, (line.reason, line.n)
+        assert [q for _, q in line.points()][-1] == line.q_end
+        m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
+        assert (m.qb is line.q_end) == (line.segments == 1)
