@@ -21,7 +21,7 @@ import sys
 ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "igm", "ramp", "motion", "protocol",
          "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "homing",
          "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
-         "axis", "board", "gcode", "main")   # every firmware module, each after those it imports
+         "axis", "board", "gcode", "settings", "main")   # every firmware module, each after those it imports
 
 
 def live():

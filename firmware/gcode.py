@@ -341,6 +341,9 @@ class Parser:
         h = _SYSTEM.get(t)
         if h is not None:
             return h(self, app)
+        if t in _SETTINGS:
+            import settings
+            return settings.SYSTEM[t](self, app)
         if t.startswith("$J="):
             return self.jog(app, t[3:])
         if t[:2] == "$N" or (len(t) > 1 and "0" <= t[1] <= "9" and "=" in t):
@@ -378,31 +381,6 @@ class Parser:
             self.spindle, self.coolant, self.tool, _g(self.feed if self.mm else self.feed / MM_PER_INCH),
             _g(self.speed))
 
-    def settings(self, app):
-        """The GRBL settings that mean something on this arm ($$), from the parameters."""
-        p = app.params
-        ax = p.get("axis", {})
-        arm = app.arm
-        reach = planner.reach(arm)
-        out = [(10, "1"), (11, "%.3f" % app.junction_mm), (13, "0"), (20, "1"), (21, "0"),
-               (22, "1" if app.axis is not None else "0"),
-               (23, "1" if ax.get("home_dir", -1) < 0 else "0"),
-               (24, "%.3f" % (ax.get("home_slow_mm_s", 2.0) * 60.0)),
-               (25, "%.3f" % (ax.get("home_speed_mm_s", 8.0) * 60.0)),
-               (27, "%.3f" % ax.get("home_backoff_mm", 1.0)), (32, "0")]
-        rates = (MAX_FEED_MM_MIN,) * 3 + (MAX_FEED_DEG_MIN,) * 3       # X Y Z mm/min, A B C deg/min
-        travel = (2 * reach, 2 * reach, 2 * (arm.L3 + arm.L4), 360.0, 180.0, 360.0)
-        for i in range(6):
-            out.append((110 + i, "%.3f" % rates[i]))
-        # accelerations: lines (mm/s^2) for X Y Z; a pure reorientation plays at feed /
-        # MM_PER_RAD rad/s, so A B C get accel / MM_PER_RAD rad/s^2, in deg/s^2
-        acc = (app.line_accel_mm_s2,) * 3 + (app.line_accel_mm_s2 / motion.MM_PER_RAD / DEG,) * 3
-        for i in range(6):
-            out.append((120 + i, "%.3f" % acc[i]))
-        for i in range(6):
-            out.append((130 + i, "%.3f" % travel[i]))
-        return out
-
 
 def _g(v):
     s = "%.3f" % v
@@ -411,15 +389,6 @@ def _g(v):
 
 
 # ---------------------------------------------------------------------- $ commands
-def _sys_help(parser, app):
-    app.write("[HLP:$$ $# $G $I $N $x=val $Nx=line $J=line $SLP $C $X $H ~ ! ? ctrl-x]")
-
-
-def _sys_settings(parser, app):
-    for n, v in parser.settings(app):
-        app.write("$%d=%s" % (n, v))
-
-
 def _sys_offsets(parser, app):
     import coords
     coords.report(app, parser.wcs)
@@ -427,16 +396,6 @@ def _sys_offsets(parser, app):
 
 def _sys_modes(parser, app):
     app.write("[GC:%s]" % parser.modes())
-
-
-def _sys_info(parser, app):
-    app.write("[VER:1.1h.%s:RobotWorks 6-DOF arm]" % BUILD)
-    app.write("[OPT:V,%d,%d]" % (planner.QUEUE_MAX, proto.RX_BUFFER))
-
-
-def _sys_startup_blocks(parser, app):
-    app.write("$N0=")
-    app.write("$N1=")
 
 
 def _sys_unlock(parser, app):
@@ -450,18 +409,7 @@ def _sys_home(parser, app):
     app.home()
 
 
-def _sys_check(parser, app):
-    if app.check_mode:
-        app.write("[MSG:Disabled]")
-        app.reset_after_reply = True      # GRBL leaves check mode with a soft reset
-    else:
-        if not app.idle() or app.state != proto.IDLE:
-            raise proto.ProtocolError(proto.E_NOT_IDLE, "$C needs the arm idle")
-        app.check_mode = True
-        parser.wcs.snap = list(parser.wcs.t)   # what the checked lines change is undone after
-        app.write("[MSG:Enabled]")
-
-
-# $ command (spaces removed, upper case) -> handler(parser, app); $J= and $N=... aside
-_SYSTEM = {"$": _sys_help, "$$": _sys_settings, "$#": _sys_offsets, "$G": _sys_modes, "$I": _sys_info,
-           "$N": _sys_startup_blocks, "$X": _sys_unlock, "$H": _sys_home, "$C": _sys_check}
+# $ command (spaces removed, upper case) -> handler(parser, app); $J= and $N=... aside; the
+# ones a sender sends once or never ($ $$ $I $N $C) are in settings.py, imported on first use
+_SYSTEM = {"$#": _sys_offsets, "$G": _sys_modes, "$X": _sys_unlock, "$H": _sys_home}
+_SETTINGS = ("$", "$$", "$I", "$N", "$C")

@@ -128,7 +128,7 @@ def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
     for state in ("boot", "jog", "queued16"):
         loaded = mpy["mods:" + state].split()
         assert "app" in loaded and "gcode" in loaded, (state, loaded)
-        for lazy in ("params", "service", "statics", "homing", "coords", "igm"):
+        for lazy in ("params", "service", "statics", "homing", "coords", "igm", "settings"):
             assert lazy not in loaded, (state, lazy, loaded)
 
 
