@@ -84,29 +84,30 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 119 KB after boot as .mpy (measured "
-                                       "2026-12-16): the modules a boot loads ~104 KB, "
+@pytest.mark.xfail(strict=True, reason="the firmware holds 110 KB after boot as .mpy (measured "
+                                       "2026-12-16): the modules a boot loads ~94 KB, "
                                        "main.boot()'s objects 14.6 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="121 KB while jogging as .mpy (measured 2026-12-16)")
+@pytest.mark.xfail(strict=True, reason="112 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="139 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.23 KB a block")
+@pytest.mark.xfail(strict=True, reason="127 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 1.07 KB a block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
 
 def test_a_queued_gcode_block_holds_little(mpy):
     """A queued G1 block holds what replays it (the checked line's plan, its first segment),
-    not the planned line's frame or points: 1.23 KB measured 2026-12-16 (2.1 KB before)."""
+    not the planned line's frame or points, and its last point is the line's end itself: 1.07 KB
+    measured 2026-12-16 (1.23 KB with a copy of the end, 2.1 KB before)."""
     per_block = (mpy["queued16"] - mpy["boot"]) / 16
-    assert per_block <= 1400, per_block
+    assert per_block <= 1200, per_block
 
 
 def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_path):
@@ -124,7 +125,8 @@ def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_pat
 
 def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
     """What boot imports and forgets (params.py, the checks) or imports on first use (service.py,
-    statics, homing, coords) is not on the heap after boot, nor while jogging or streaming."""
+    statics, homing, coords, the closed-form IGM, the $ commands in settings.py) is not on the
+    heap after boot, nor while jogging or streaming."""
     for state in ("boot", "jog", "queued16"):
         loaded = mpy["mods:" + state].split()
         assert "app" in loaded and "gcode" in loaded, (state, loaded)
