@@ -157,6 +157,7 @@ class Axis:
         self._phase = 0
         self._ht = 0                   # us since homing started
         self._hstart = 0.0
+        self._m = 0                    # the braking steps' count the last update found
         self._read()
         self.motor.coast()
 
@@ -386,12 +387,27 @@ class Axis:
                         if D >= m * (m + 1) >> 1:
                             vs = vm
                         else:
-                            m = (int(sqrt(8 * D + 1)) - 1) >> 1     # to the float's rounding
-                            while (m + 1) * (m + 2) >> 1 <= D:
-                                m += 1
-                            while m * (m + 1) >> 1 > D:
+                            # from the last update's m (it moves a step or so per update)
+                            m = self._m
+                            t = m * (m + 1) >> 1                # T, kept as m moves
+                            k = 4
+                            while t > D and k:
+                                t -= m
                                 m -= 1
-                            vs = m * adt + ((ad - q * (m * (m + 1) >> 1)) << _VEL) // ((m + 1) * us)
+                                k -= 1
+                            while t + m + 1 <= D and k:
+                                m += 1
+                                t += m
+                                k -= 1
+                            if not k:                           # far off: the square root
+                                m = (int(sqrt(8 * D + 1)) - 1) >> 1     # to its rounding
+                                while (m + 1) * (m + 2) >> 1 <= D:
+                                    m += 1
+                                while m * (m + 1) >> 1 > D:
+                                    m -= 1
+                                t = m * (m + 1) >> 1
+                            self._m = m
+                            vs = m * adt + ((ad - q * t) << _VEL) // ((m + 1) * us)
                             if vs > vm:
                                 vs = vm
                         want = vs if d > 0 else -vs

@@ -97,8 +97,11 @@ class Executor:
                 m.status = "limit"
         if jog:
             st = m.status
-            app.sing = st[len("singular:"):] if st.startswith("singular:") else ""
-            app.lim = st[len("limit:"):] if st.startswith("limit:") else ""
+            if st:
+                app.sing = st[len("singular:"):] if st.startswith("singular:") else ""
+                app.lim = st[len("limit:"):] if st.startswith("limit:") else ""
+            else:
+                app.sing = app.lim = ""
         elif m.done and app.queue and m.kind == "run" and app.queue[0].kind == "run" \
                 and app.state != proto.HOLD:
             # the next block starts in this same cycle with the time left: consecutive

@@ -316,8 +316,7 @@ class JogMotion:
                 return q
             self.settle -= 1
             inc = self._inc
-            for i in range(6):
-                inc[i] = 0.0
+            inc[self.axis[2]] = 0.0   # (the only component ever set)
             qn, status, scale = self.jog.cartesian(q, inc, self.axis[1])
             return qn
         if v > 0.0:
@@ -333,9 +332,7 @@ class JogMotion:
         if self.axis[0] == "joint":
             qn, status, scale = self.jog.joint(q, self.axis[1], d)
         else:
-            inc = self._inc
-            for i in range(6):
-                inc[i] = 0.0
+            inc = self._inc           # all 0.0 but this jog's own component
             inc[self.axis[2]] = d
             qn, status, scale = self.jog.cartesian(q, inc, self.axis[1])
         self.scale = scale
