@@ -36,21 +36,9 @@ UNIX_F32 = ROOT / "build" / "unix-f32" / "micropython"
 F32_WORK = ("single precision: tolerances, degenerate IGM branches, the sim's float time "
             "(the f32 branch, issue 10 section 2)")
 # Modules that fail on both single-precision builds until the f32 work lands (strict: a module
-# that passes turns its test red, so this list is kept true). Measured 2026-12-16.
-F32_XFAIL = {
-    "test_app": "hangs (the sim's float time)",
-    "test_axis": "hangs (the sim's float time)",
-    "test_board": "hangs (the sim's float time)",
-    "test_gcode": "hangs (the sim's float time)",
-    "test_jog": "tolerances",
-    "test_kinematics": "tolerances, degenerate branches",
-    "test_motion": "tolerances; hangs (the sim's float time)",
-    "test_rigm": "tolerances",
-    "test_servo": "tolerances",
-    "test_sim": "hangs (the sim's float time)",
-    "test_statics": "tolerances",
-    "test_trajectory": "tolerances",
-}
+# that passes turns its test red, so this list is kept true). Since the f32 work merged, every
+# module passes on the float32 unix port (2026-12-16): none left.
+F32_XFAIL: dict[str, str] = {}
 QEMU_HEAP = 1024 * 1024    # the suite checks arithmetic; the board's heap: test_qemu_memory.py
 CPU_FACTOR = {"f32": 2.0, "qemu": 40.0}   # CPU allowed per module, x its double-precision CPU
 CPU_SLACK = {"f32": 5.0, "qemu": 30.0}    # + seconds (measured: f32 ~1x, QEMU ~17x)
