@@ -73,8 +73,9 @@ bench-pico: $(STAMP) firmware
 bench: $(STAMP)
 	$(BIN)/python -m host.bench $(if $(PORT),--port $(PORT))
 
-# bench/ on the qemu board under -icount: instructions per call, bytes, the CPU load
-bench-board: $(STAMP) $(QEMU_ELF)
+# bench/ on the qemu board (the firmware frozen in) under -icount: instructions per call,
+# bytes, the firmware's share of each period (bench/qemu_load.py)
+bench-board: $(STAMP) $(QEMU_ELF) $(QEMU_FROZEN_ELF)
 	$(BIN)/python -m host.bench --target qemu
 
 # optional: Robotics Toolbox in a venv of its own, so the pinned test venv stays as it is

@@ -5,10 +5,13 @@ Each bench script prints `BENCH name median_us alloc_bytes target_us target_byte
 docs/performance.md, stamped with the date and this machine's CPU.
 
 `--target qemu` (`make bench-board`) runs them on the qemu board instead (host/vboard_qemu.py:
-ARMv6-M, single precision, 32-bit objects) under QEMU's -icount shift=3, where ticks_us
-counts executed instructions, 125 per µs: per case the instructions per call and the bytes
-allocated, and the firmware's CPU load at the configured rates at 125 M instructions/s. The
-same on any host at any load. `--json` prints that as one JSON object.
+ARMv6-M, single precision, 32-bit objects, the firmware frozen in as in the Pico's .uf2) under
+QEMU's -icount shift=3, where ticks_us counts executed instructions, 125 per µs: per case the
+instructions per call and the bytes allocated; then bench/qemu_load.py, the firmware's share
+of each 20 ms period while it jogs and while it runs lines (ten axis updates and one control
+cycle, the plant on the pins), at 125 M instructions/s. The same on any host at any load.
+`--json` prints that as one JSON object. Every --write (and host/bench_pico.py's) also
+rebuilds the summary table of the three targets (host/bench_table.py).
 """
 from __future__ import annotations
 
@@ -21,6 +24,8 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+
+from host import bench_table
 
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = ROOT / "bench"
@@ -88,18 +93,24 @@ def run_on_board(port: str, scripts: list[Path]) -> list[dict]:
 
 
 # ---------------------------------------------------------------------------- the qemu board
+def _on_qemu(script: Path, heap: int) -> str:
+    from host import vboard_qemu as vq
+    try:
+        return vq.run_script(script.read_text(), elf=vq.FROZEN_ELF, heap=heap, icount=True,
+                             timeout=3600)
+    except vq.QemuError as e:
+        raise RuntimeError(f"{script.name} failed on the qemu board: {e}") from None
+
+
 def run_on_qemu(scripts: list[Path]) -> list[dict]:
-    """Each bench script on a fresh qemu board under -icount (µs = instructions / 125). fw_app
-    runs on the board's own heap (its gc_collect case is a full collection of that heap), the
-    others on 1 MB (their case tables do not fit 192 KB)."""
+    """Each bench script on a fresh qemu board under -icount (µs = instructions / 125), the
+    firmware frozen in (as the Pico's .uf2; as .mpy files it does not leave fw_app's tables
+    room in 192 KB). fw_app runs on the board's own heap (its gc_collect case is a full
+    collection of that heap), the others on 1 MB (their case tables do not fit 192 KB)."""
     from host import vboard_qemu as vq
     rows: list[dict] = []
     for s in scripts:
-        heap = vq.DEFAULT_HEAP if s.name == "fw_app.py" else vq.MAX_HEAP // 2
-        try:
-            out = vq.run_script(s.read_text(), heap=heap, icount=True, timeout=3600)
-        except vq.QemuError as e:
-            raise RuntimeError(f"{s.name} failed on the qemu board: {e}") from None
+        out = _on_qemu(s, vq.DEFAULT_HEAP if s.name == "fw_app.py" else vq.MAX_HEAP // 2)
         got = parse_rows(out)
         if not got:
             raise RuntimeError(f"{s.name} printed no BENCH line on the qemu board:\n{out[-2000:]}")
@@ -107,8 +118,35 @@ def run_on_qemu(scripts: list[Path]) -> list[dict]:
     return rows
 
 
-def board_figures(rows: list[dict], params: Path = ROOT / "shared_params.json") -> dict:
-    """The qemu figures as one object: instructions and bytes per case, the CPU load."""
+PERIOD_FIELDS = ("periods", "mean_us", "median_us", "worst_us", "step_us", "fast_us", "bytes",
+                 "plan_periods", "worst_planned", "sim_us")
+
+
+def parse_periods(text: str) -> dict[str, dict]:
+    """The PERIOD lines of bench/qemu_load.py: {case: {field: value}} (µs, bytes per period)."""
+    out = {}
+    for line in text.splitlines():
+        p = line.split()
+        if len(p) == len(PERIOD_FIELDS) + 2 and p[0] == "PERIOD":
+            out[p[1]] = {k: (float(v) if "." in v else int(v)) for k, v in zip(PERIOD_FIELDS, p[2:])}
+    return out
+
+
+def run_load_on_qemu() -> dict[str, dict]:
+    from host import vboard_qemu as vq
+    out = _on_qemu(BENCH / "qemu_load.py", vq.DEFAULT_HEAP)
+    periods = parse_periods(out)
+    if set(periods) != {"jogging", "line"}:
+        raise RuntimeError(f"qemu_load.py printed no PERIOD lines for both cases:\n{out[-2000:]}")
+    return periods
+
+
+def board_figures(rows: list[dict], params: Path = ROOT / "shared_params.json",
+                  periods: dict[str, dict] | None = None) -> dict:
+    """The qemu figures as one object: instructions and bytes per case, the CPU load.
+    periods (bench/qemu_load.py's): the load is the mean period's share of the period, its
+    collections from the bytes a period allocates; without them, the control cycle case at
+    the control rate plus the axis_loop case at the axis rate (fw_app's, no plant)."""
     from host import vboard_qemu as vq
     per_us = vq.INSTRUCTIONS_PER_US
     cases = {r["name"]: {"instructions": round(r["us"] * per_us), "us_at_125mhz": r["us"],
@@ -117,24 +155,36 @@ def board_figures(rows: list[dict], params: Path = ROOT / "shared_params.json") 
     rate, axis_rate = control.get("rate_hz", 50), control.get("axis_rate_hz", 500)
     axis = cases.get("axis_loop", {}).get("us_at_125mhz", 0.0)
     load = {}
-    for state, case in (("jogging", "control_cycle_jogging"), ("line", "control_cycle_line")):
-        if case in cases:
-            load[state] = round((cases[case]["us_at_125mhz"] * rate + axis * axis_rate) / 1e6, 4)
+    per_s = {}                       # bytes allocated per second
+    if periods:
+        for state, c in periods.items():
+            load[state] = round(c["mean_us"] * rate / 1e6, 4)
+            per_s[state] = c["bytes"] * rate
+    else:
+        axis_bytes = cases.get("axis_loop", {}).get("bytes") or 0
+        for state, case in (("jogging", "control_cycle_jogging"), ("line", "control_cycle_line")):
+            if case in cases:
+                load[state] = round((cases[case]["us_at_125mhz"] * rate + axis * axis_rate) / 1e6, 4)
+                if cases[case]["bytes"] is not None:
+                    per_s[state] = cases[case]["bytes"] * rate + axis_bytes * axis_rate
     # the collector: a full collection each time the free heap has been allocated
     gc_load = {}
     free = (cases.pop("heap_free", {}) or {}).get("bytes")
     live = (cases.pop("heap_live", {}) or {}).get("bytes")
     if free and "gc_collect" in cases:
-        axis_bytes = cases.get("axis_loop", {}).get("bytes") or 0
-        for state, case in (("jogging", "control_cycle_jogging"), ("line", "control_cycle_line")):
-            if case in cases and cases[case]["bytes"] is not None:
-                per_s = cases[case]["bytes"] * rate + axis_bytes * axis_rate
-                gc_load[state] = round(per_s / free * cases["gc_collect"]["us_at_125mhz"] / 1e6, 4)
+        for state, b in per_s.items():
+            gc_load[state] = round(b / free * cases["gc_collect"]["us_at_125mhz"] / 1e6, 4)
+    worst = {}
+    if periods:
+        gc_us = cases.get("gc_collect", {}).get("us_at_125mhz", 0.0)
+        for state, c in periods.items():       # the worst period, and a collection in it
+            worst[state] = round((c["worst_us"] + gc_us) * rate / 1e6, 4)
     return {"target": "qemu", "machine": "QEMU mps2-an385, MicroPython 1.28 qemu port for ARMv6-M "
                                          "(-mcpu=cortex-m0plus), single-precision floats",
             "clock": "-icount shift=3: 8 ns per instruction", "instructions_per_us": per_us,
             "heap": vq.DEFAULT_HEAP, "rates_hz": {"control": rate, "axis": axis_rate},
             "cases": cases, "load_at_125M_instructions_per_s": load, "load_target": LOAD_TARGET,
+            "periods": periods or {}, "worst_period_with_gc": worst,
             "heap_live_bytes": live, "heap_free_bytes": free, "gc_load": gc_load,
             "pico_cycles_per_instruction": PICO_CPI,
             "pico_load_estimate": {k: round((v + gc_load.get(k, 0.0)) * PICO_CPI, 4)
@@ -149,14 +199,27 @@ def board_table(fig: dict) -> str:
         lines.append(f"| {name} | {c['instructions']:,} | {c['us_at_125mhz']:.1f} | {b} |")
     lines.append("")
     r = fig["rates_hz"]
+    per = fig["instructions_per_us"]
+    lines += [f"| firmware load ({r['control']} Hz cycle + {r['axis']} Hz axis loop) | periods | "
+              "mean busy | + collecting | target | met | worst period + a collection | "
+              "control cycle, instructions (mean) | axis update, instructions (mean) | "
+              "bytes per period | a real Pico at "
+              f"{fig['pico_cycles_per_instruction']} cycles per instruction |",
+              "|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|"]
     for state, v in fig["load_at_125M_instructions_per_s"].items():
-        met = "yes" if v <= fig["load_target"] else f"no ({v / fig['load_target']:.1f}x)"
+        # the target is the firmware's work; its margin is for collections and flash stalls
+        met = "yes" if v <= fig["load_target"] else f"no ({v / fig['load_target']:.2f}x)"
         g = fig["gc_load"].get(state)
-        gc_text = f", plus {100 * g:.1f} % collecting garbage" if g is not None else ""
-        lines.append(f"- CPU load {state} ({r['control']} Hz cycle + {r['axis']} Hz axis loop): "
-                     f"**{100 * v:.1f} %** of 125 M instructions/s (target {100 * fig['load_target']:.0f} %: "
-                     f"{met}){gc_text}; a real Pico at {fig['pico_cycles_per_instruction']} cycles per "
-                     f"instruction: ~{100 * fig['pico_load_estimate'][state]:.0f} %.")
+        c = fig["periods"].get(state, {})
+        w = fig["worst_period_with_gc"].get(state)
+        cells = [state, c.get("periods", ""), f"{100 * v:.1f} %",
+                 "" if g is None else f"{100 * g:.1f} %", f"{100 * fig['load_target']:.0f} %", met,
+                 "" if w is None else f"{100 * w:.0f} %",
+                 f"{round(c['step_us'] * per):,}" if c else "",
+                 f"{round(c['fast_us'] * per):,}" if c else "",
+                 f"{c['bytes']:,}" if c else "",
+                 f"~{100 * fig['pico_load_estimate'][state]:.0f} %"]
+        lines.append("| " + " | ".join(str(x) for x in cells) + " |")
     if fig.get("heap_free_bytes"):
         lines.append(f"- Heap while it ran: {fig['heap_live_bytes']:,} bytes live, "
                      f"{fig['heap_free_bytes']:,} free (one collection per that many bytes allocated).")
@@ -202,20 +265,28 @@ def write_block(begin: str, end: str, text: str) -> None:
 
 def main_qemu(args: argparse.Namespace, scripts: list[Path]) -> int:
     try:
-        fig = board_figures(run_on_qemu(scripts))
+        rows = run_on_qemu(scripts)
+        periods = run_load_on_qemu() if not args.only else None
+        fig = board_figures(rows, periods=periods)
     except RuntimeError as e:
         sys.stderr.write(f"python -m host.bench: error: {e}\n")
         return 1
     if args.json:
         print(json.dumps(fig, indent=1))
-        return 0
+        return 0 if board_met(fig) else 1
     text = (f"Measured {datetime.date.today().isoformat()} on the qemu board ({fig['machine']}; "
             f"{fig['clock']}, so each figure is an instruction count, the same on any host).\n\n"
             + board_table(fig))
     print(text)
     if args.write:
         write_block(BOARD_BEGIN, BOARD_END, text)
-    return 0
+        bench_table.update(DOC)
+    return 0 if board_met(fig) else 1
+
+
+def board_met(fig: dict) -> bool:
+    """Each load measured (or none: a partial run) within the target."""
+    return all(v <= fig["load_target"] for v in fig["load_at_125M_instructions_per_s"].values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -264,6 +335,7 @@ def main(argv: list[str] | None = None) -> int:
             text += "\n\n```\n" + r.stdout.strip() + "\n```"
     if args.write and not failed:
         write_block(BEGIN, END, text)
+        bench_table.update(DOC)
     for f in failed:
         sys.stderr.write(f"python -m host.bench: error: {f}\n")
     return 1 if failed else 0

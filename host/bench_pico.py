@@ -6,7 +6,8 @@ bench/pico_load.py measures the firmware's share of each 20 ms period in main.ru
 jogs and while it runs lines, with the arm's plant on the pins. time.ticks_us() on the
 emulated chip counts its 125 MHz clock, so a figure in µs is cycles / 125 exactly (to the µs
 of each reading); the host's speed does not enter. With --write the table replaces the
-block between <!-- bench-pico:begin --> and <!-- bench-pico:end --> in docs/performance.md.
+block between <!-- bench-pico:begin --> and <!-- bench-pico:end --> in docs/performance.md,
+and the summary of the three targets (host/bench_table.py) is built again.
 """
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+from host import bench_table
 from host.pico_chip import HZ
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -174,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda m: f"{BEGIN}\n{text}\n{END}",
                      doc, flags=re.S)
         DOC.write_text(doc)
+        bench_table.update(DOC)
     return 0 if met(result) else 1
 
 
