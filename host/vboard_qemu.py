@@ -259,18 +259,23 @@ def _digest(paths: Iterable[Path]) -> str:
 def cached_image(name: str, items_for: Callable[[Path], list[tuple[Path, str]]], inputs: Sequence[Path], elf: Path = ELF) -> Path:
     """A flash image of build/qemu/images/, made once per content of `inputs` (and build):
     items_for(tmpdir) gives the files to write. The caller copies it."""
+    import fcntl
     cache = BUILD / "qemu" / "images"
     cache.mkdir(parents=True, exist_ok=True)
     key = _digest(list(inputs) + [elf])
     path = cache / f"{name}-{key}.img"
-    if path.is_file():
-        return path
-    with tempfile.TemporaryDirectory(prefix="robotworks-img-") as tmp:
-        part = Path(tmp) / "flash.img"
-        fill_image(part, items_for(Path(tmp)), elf)
-        for old in cache.glob(f"{name}-*.img"):
-            old.unlink()
-        os.replace(part, path)
+    # one maker at a time (threads and processes): two suite runs building the same image
+    # at once unlinked each other's and ran mpy-cross side by side
+    with open(cache / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if path.is_file():
+            return path
+        with tempfile.TemporaryDirectory(prefix="robotworks-img-") as tmp:
+            part = Path(tmp) / "flash.img"
+            fill_image(part, items_for(Path(tmp)), elf)
+            for old in cache.glob(f"{name}-*.img"):
+                old.unlink()
+            os.replace(part, path)
     return path
 
 
