@@ -14,11 +14,16 @@ MICROPYTHON = sys.implementation.name == "micropython"
 # a figure is the call's own cost; the collection is a case of its own (fw_app gc_collect)
 BOARD = MICROPYTHON and sys.platform not in ("linux", "darwin", "win32")
 BOARD_CASES = 200
+BOARD_JOGS = 60                 # jog cases each keep a Jog object: fewer still
 
 
-def cases(n):
-    """How many random cases a script draws: n, at most BOARD_CASES on a board."""
-    return min(n, BOARD_CASES) if BOARD else n
+
+def cases(n, board=None):
+    """How many random cases a script draws: n, on a board at most `board` (default
+    BOARD_CASES)."""
+    if not BOARD:
+        return n
+    return min(n, BOARD_CASES if board is None else board)
 
 if MICROPYTHON:
     def _now_ns():

@@ -33,7 +33,7 @@ benchkit.measure("rigm_solve6", lambda a, q, R, p: rigm.solve(a, R, p, q), rigm_
 # singularity and limit checks; the Jog's command pose is reset before each call
 jog_t = []
 jog_r = []
-for n in range(60 if benchkit.BOARD else 200):      # each case keeps a Jog: fewer on a board
+for n in range(benchkit.cases(200, benchkit.BOARD_JOGS)):   # each case keeps a Jog
     q = rand_q(0.1)
     for incs, out in (((0.5, 0.0, 0.0, 0.0, 0.0, 0.0), jog_t), ((0.0, 0.0, 0.0, 0.005, 0.0, 0.0), jog_r)):
         j = jog.Jog(arm)

@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import datetime
 import logging
-import re
 import sys
 import time
 from pathlib import Path
@@ -41,6 +40,8 @@ log = logging.getLogger("robotworks.bench_pico")
 # with the collector off, as benchkit measures allocation; it is timed only.
 BOARD_PRELUDE = """
 import benchkit
+benchkit.BOARD_CASES = %d
+benchkit.BOARD_JOGS = %d
 _measure = benchkit.measure
 def _board_measure(name, *a, **k):
     benchkit.MICROPYTHON = name not in %r
@@ -54,11 +55,10 @@ TIMED_ONLY = ("line_100mm_plan",)
 
 
 def board_source(name: str) -> str:
-    """A bench script as the board runs it: N random cases -> CASES."""
+    """A bench script as the board runs it: at most CASES random cases and JOGS jog cases
+    (benchkit.cases)."""
     src = (BENCH / name).read_text()
-    src = re.sub(r"(?m)^N = \d+", f"N = {CASES}", src)
-    src = src.replace("for n in range(200):", f"for n in range({JOGS}):")
-    return BOARD_PRELUDE % (TIMED_ONLY,) + src
+    return BOARD_PRELUDE % (CASES, JOGS, TIMED_ONLY) + src
 
 
 def run(emulated_timeout: float = 900.0) -> dict:

@@ -21,7 +21,8 @@ from conftest import FIRMWARE
 
 F32 = np.float32
 # the firmware modules the loaded ones import (loaded first, as float32 copies)
-_DEPS = {"rotation": (), "igm": ("rotation",), "kinematics": ("igm", "rotation"),
+# (kinematics imports igm on first use, in Arm.ik / Arm.why: arm() wires those to the copy)
+_DEPS = {"rotation": (), "igm": ("rotation", "kinematics"), "kinematics": ("rotation",),
          "rigm": ("rotation",), "jog": ("rigm", "rotation"), "statics": (),
          "ramp": (), "trajectory": ("rigm", "rotation")}
 
@@ -87,14 +88,16 @@ def load(*names: str) -> types.SimpleNamespace:
                     sys.modules.pop(n, None)
                 else:
                     sys.modules[n] = m
-        if name == "igm":         # its float resolution: float32's, not the host's double
-            mod.EPS = mod.float_eps(F32(1.0))
+        if name == "kinematics":  # the IGM's float resolution: float32's, not the host's
+            mod.EPS = mod.float_eps(F32(1.0))       # double (igm imports these from here)
             mod.WRIST_EPS, mod.ELBOW_EPS, mod.SHOULDER_REL = mod.thresholds(mod.EPS)
         done[name] = mod
         return mod
 
     for n in names:
         one(n)
+        if n == "kinematics":
+            one("igm")
     return types.SimpleNamespace(**done)
 
 
@@ -103,4 +106,12 @@ def arm(mods: types.SimpleNamespace, params: dict):
     a = mods.kinematics.Arm(params)
     for k, v in list(vars(a).items()):
         setattr(a, k, to32(v))
+    igm = mods.igm         # Arm.ik / why would import the host's float64 igm: the copy's
+
+    def ik(R, p, q_near=None, limits=True, tol_mm=1e-3, tol_rot=1e-3, verify=False):
+        return igm.solve(a, R, p, q_near, limits, tol_mm, tol_rot, verify)
+
+    def why(R, p, tol_mm=1e-3, tol_rot=1e-3):
+        return igm.why(a, R, p, tol_mm, tol_rot)
+    a.ik, a.why = ik, why
     return a
