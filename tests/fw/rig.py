@@ -221,3 +221,12 @@ def parse_status(line):
         except ValueError:
             out[k] = vals
     return out
+
+
+def ready(name):
+    """A rig with the arm out of the power-up pose's wrist singularity (q5 = 30 deg)."""
+    r = Rig(name)
+    r.cmd("MOVEJ 0 0 0 0 30 0")
+    r.wait_idle(10)
+    r.take()
+    return r

@@ -1,15 +1,7 @@
 # test_gcode.py - GRBL 1.1 senders: $ commands, $J= jogs, G-code blocks (both interpreters).
 from fwtest import close
-from rig import Rig
+from rig import Rig, ready
 
-
-def ready(name):
-    """A rig with the arm out of the home pose's wrist singularity (q5 = 30 deg)."""
-    r = Rig(name)
-    r.cmd("MOVEJ 0 0 0 0 30 0")
-    r.wait_idle(10)
-    r.take()
-    return r
 
 
 def test_sender_start_up_sequence():

@@ -1,15 +1,7 @@
 # test_wcs.py - GRBL's work coordinates: G10 L2/L20, G54-G59, G92, G28/G30, $#, WCO, the flash (both interpreters).
 from fwtest import close
-from rig import Rig
+from rig import Rig, ready
 
-
-def ready(name):
-    """A rig with the arm out of the power-up pose's wrist singularity (q5 = 30 deg)."""
-    r = Rig(name)
-    r.cmd("MOVEJ 0 0 0 0 30 0")
-    r.wait_idle(10)
-    r.take()
-    return r
 
 
 def _offsets(r):
