@@ -152,6 +152,9 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
     weps = WRIST_EPS + 3.0 * EPS * (abs(p[2]) + L4 + arm.L1) / (L3 * c3b)
     if not first_only:
         weps += 4.0 * EPS * (abs(p[0]) + abs(p[1]) + 2.0 * L4) / r
+    # a wrist re-split (below) may turn the tool by this much, rad: 1e-3 of the
+    # tolerances (the tool point moves L4 times as far)
+    split_tol = 1e-3 * (tol_rot if tol_rot < tol_mm / L4 else tol_mm / L4)
     out = []
     for t1, c1, s1, rho in tree:
         if first_only and out:
@@ -205,8 +208,21 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
                         (t4 - _PI if t4 > 0 else t4 + _PI, -t5, t6 - _PI if t6 > 0 else t6 + _PI))
             for t4, t5, t6 in sols:
                 if limits:
-                    if not (lo[3] <= t4 <= hi[3] and lo[4] <= t5 <= hi[4] and lo[5] <= t6 <= hi[5]):
+                    if not lo[4] <= t5 <= hi[4]:
                         continue
+                    if not (lo[3] <= t4 <= hi[3] and lo[5] <= t6 <= hi[5]):
+                        # near the wrist singularity (sin q5 small but above the band) q4
+                        # and q6 each carry the input's rounding / sin q5; only q4 + q6
+                        # (q6 - q4 at 180 deg) is well determined. Re-split it inside the
+                        # limits when that turns the tool by <= split_tol (2 sin q5 dq4)
+                        sgn = -1.0 if w33 > 0 else 1.0
+                        n4 = _split(arm, _wrap(t6 - sgn * t4), sgn, t4)
+                        if 2.0 * s5 * abs(n4 - t4) > split_tol:
+                            continue
+                        t6 = _wrap(t6 + sgn * (n4 - t4))
+                        t4 = n4
+                        if not (lo[3] <= t4 <= hi[3] and lo[5] <= t6 <= hi[5]):
+                            continue
                     t4 = elo[3] if t4 < elo[3] else (ehi[3] if t4 > ehi[3] else t4)
                     t5 = elo[4] if t5 < elo[4] else (ehi[4] if t5 > ehi[4] else t5)
                     t6 = elo[5] if t6 < elo[5] else (ehi[5] if t6 > ehi[5] else t6)

@@ -146,6 +146,9 @@ def test_ik_of_fk_contains_q_generic(arm, q) -> None:
 # q5 = 0 next to the elbow: q3's rounding (dh / (L3 c3), c3 = 4.8e-4) turned W by 4.8e-13,
 # 17x the fixed wrist band, so q4 came out arbitrary and q6 = 114.6 deg broke its limit
 @example(q=(0.0, 0.0, 1.5703125, 1.0, 0.0, 1.0))
+# q5 = 1e-12 with q4 1e-6 inside its limit: the wrist band's q4 + q6 split came out past
+# q4's limit (found by hypothesis, CI profile)
+@example(q=(0.0, 0.0, 0.0, 1.5707953267948964, 1e-12, 0.0))
 def test_ik_of_fk_anywhere_in_limits(arm, q) -> None:
     """Also at and near singularities: ik(fk(q), q_near=q) finds q (the IGM keeps q_near's
     q1 / q4 where they are undetermined), fk(ik) = identity within ik's tolerances. (1e-6
@@ -156,6 +159,23 @@ def test_ik_of_fk_anywhere_in_limits(arm, q) -> None:
     check_solutions(arm, sols, R, p, P, tol_mm=1e-3, tol_rot=2e-3)
     # the nearest solution reproduces the pose; where q is determined it is q itself
     assert same_q(sols[0], q, 1e-3) or not generic(q, arm)
+
+
+@SETTINGS
+@given(q=q_in(P, margin=1e-6), e5=st.floats(-14.0, -6.0), s5=st.sampled_from((-1.0, 1.0)),
+       edge=st.sampled_from((0, -1, 1)))
+def test_ik_next_to_the_wrist_singularity(arm, q, e5, s5, edge) -> None:
+    """sin q5 just above the wrist band: q4 and q6 alone are ill-conditioned (the input's
+    rounding / sin q5), so with q4 at a limit (edge) the computed q4 can land past it; ik
+    still finds a solution inside the limits that reproduces the pose."""
+    q = list(q)
+    q[4] = s5 * 10.0 ** e5
+    if edge:
+        q[3] = edge * (math.pi / 2 - 1e-6)
+    R, p = pose(q)
+    sols = arm.ik(R, p, q_near=q)
+    assert sols, arm.why(R, p)
+    check_solutions(arm, sols, R, p, P, tol_mm=1e-3, tol_rot=2e-3)
 
 
 def test_ik_at_elbow_singularity_and_limits(arm) -> None:
