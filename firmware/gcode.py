@@ -19,12 +19,19 @@ import wcs as _wcs
 DEG = kinematics.DEG
 MM_PER_INCH = 25.4
 MAX_FEED_MM_MIN = 3000.0       # $110-$112
+MIN_FEED_MM_MIN = 1.0          # a smaller F plays at this, as GRBL's MINIMUM_FEED_RATE does
 MAX_FEED_DEG_MIN = 5400.0      # $113-$115
 BUILD = "20261213"
 _AXES = "XYZABC"
 _MOTION, _PLANE, _DIST, _FEEDMODE, _UNITS, _CUTTER, _TLO, _COORD, _PATH, _ARC = range(10)
 _NON_MODAL = 20
 _FLOW, _SPINDLE, _COOLANT = 30, 31, 32
+
+
+def _feed(f):
+    """The feed a G1 or a jog plays at, mm/min: F within [MIN_FEED_MM_MIN, MAX_FEED_MM_MIN]
+    (F1e-45 would take 1e45 minutes a millimetre; GRBL clamps the same way)."""
+    return MIN_FEED_MM_MIN if f < MIN_FEED_MM_MIN else (MAX_FEED_MM_MIN if f > MAX_FEED_MM_MIN else f)
 
 
 def strip(line):
@@ -292,7 +299,7 @@ class Parser:
             if motion_mode == 0:
                 app.planner.joint_move(app.planner.solve(pose[0], pose[1])[0])
             else:
-                app.planner.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN))
+                app.planner.start_line(pose[0], pose[1], _feed(feed))
         # the block is good: its modes become the state (GRBL updates modes after checks)
         self.motion = motion_mode
         self.mm = units_mm
@@ -303,7 +310,7 @@ class Parser:
             w.sent = 0
         self.feed = feed
         if "F" in b.values:
-            app.feed_mm_min = min(feed, MAX_FEED_MM_MIN)
+            app.feed_mm_min = _feed(feed)
         if "S" in b.values:
             self.speed = b.values["S"]
         if "T" in b.values:
@@ -371,7 +378,7 @@ class Parser:
         self.sync(app.q_plan)
         target = self.target(b, absolute, units_mm, g53, self.wcs.active)
         pose = _wcs.pose(target)
-        app.planner.start_line(pose[0], pose[1], min(feed, MAX_FEED_MM_MIN), jog=True)
+        app.planner.start_line(pose[0], pose[1], _feed(feed), jog=True)
         self.pos = target         # where the jog ends; a cancelled jog re-syncs (executor)
         return commands.PENDING
 

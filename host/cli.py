@@ -25,7 +25,8 @@ log = logging.getLogger("robotworks")
 
 def build_parser() -> Parser:
     parser = Parser(prog="robotworks", description="RobotWorks arm: kinematics, motion, boards.")
-    parser.add_argument("-v", "--verbose", action="store_true", help="log what happens")
+    parser.add_argument("-v", "--verbose", action="count", default=0,
+                        help="log what happens (-vv: also every byte to and from a virtual board)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
     common = common_options()
     for name in COMMAND_MODULES:
@@ -42,7 +43,7 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+    logging.basicConfig(level=logging.DEBUG if args.verbose > 1 else logging.INFO if args.verbose else logging.WARNING,
                         format="%(name)s: %(message)s")
     if not getattr(args, "func", None):
         parser.print_help(sys.stderr)

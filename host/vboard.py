@@ -549,10 +549,12 @@ class VirtualBoard:
                 if not data:
                     self._child_exited()
                     return
+                log.debug("board said %r", data)
                 self._from_child(data)
         if ev & select.POLLOUT and self._allow and self.child_fd >= 0:
             try:
                 n = self._gate.write(bytes(self._in[:min(self._allow, IN_MAX)]))
+                log.debug("board was sent %r", bytes(self._in[:n]))
                 del self._in[:n]
                 self._fed = True
             except BlockingIOError:
@@ -610,9 +612,9 @@ class VBoardProcess:
     def __init__(self, blank: bool = False, heap: str | int | None = None,
                  flash: str | Path | None = None, params: str | Path | None = None,
                  extra: Sequence[str] = (), timeout: float = 15.0,
-                 stderr: int | IO | None = None, verbose: bool = False,
+                 stderr: int | IO | None = None, verbose: int = 0,
                  target: str | None = None) -> None:
-        cmd = [sys.executable, "-m", "host"] + (["-v"] if verbose else []) + ["vboard"]
+        cmd = [sys.executable, "-m", "host"] + ["-v"] * int(verbose) + ["vboard"]
         # which kind of board (vboard --target) and its heap: $ROBOTWORKS_VBOARD_TARGET and
         # $ROBOTWORKS_VBOARD_HEAP for a whole test run (tests/test_board_*.py)
         target = target or os.environ.get("ROBOTWORKS_VBOARD_TARGET")

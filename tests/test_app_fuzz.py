@@ -27,7 +27,7 @@ from __future__ import annotations
 import os
 
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import event as _event
 from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
@@ -248,7 +248,21 @@ def drive(r, data, cuts, waits):
     while (r.app.job is not None or r.app.receiver.held()) and n < 2000:
         r.cycles(1)
         n += 1
-    assert r.app.job is None, "a LINE still planning after %d cycles" % n
+    job = r.app.job
+    if job is not None and job[0] is None:
+        # a line that waits for the motion before it to end (G10 L20 after a jog at 1 mm/min):
+        # the motion must still be playing; the sender gives up waiting with a soft reset,
+        # which voids that line and those held behind it
+        assert r.app.motion is not None or r.app.queue, "a line waits for a motion that has ended"
+        out += r.take()
+        resets.append((len(data), len(finals_of(out))))
+        r.send(bytes([proto.RT_RESET]))
+        r.cycles(2)
+        tail = r.take()
+        assert [kind_of(s) for s in tail].count("banner") == 1, tail
+        out += [s for s in tail if kind_of(s) != "banner"]
+        job = r.app.job
+    assert job is None, "a LINE still planning after %d cycles" % n
     r.cycles(2)
     out += r.take()
     return out, resets
@@ -899,6 +913,9 @@ def assert_no_internal_error(out):
 
 @FUZZ
 @given(st.lists(extreme_line(), min_size=1, max_size=4), cuts, waits)
+# a jog at F1.4e-45 never ended, and the G10 behind it (it waits for the queue) with it:
+# feeds below 1 mm/min now play at 1 mm/min, as GRBL's; the G10 still waits, for 60 s
+@example([("$J=G91 Y1 F0." + "0" * 44 + "14", False), ("G10 L20 P-0 X0 Y0 Z0", False)], [], [])
 def test_extreme_numbers_in_every_command_keep_the_loop_alive(lines, cut, wait):
     r = boot_at_start("fz_extreme")
     try:

@@ -34,6 +34,7 @@ FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
 HEAP = "256K"
 SMOKE = {"test_pyserial_talks_to_the_firmware", "test_ctrl_c_reaches_the_repl_and_mpremote_works",
          "test_resets_restart_main_on_the_same_port", "test_mpremote_right_after_a_reset",
+         "test_input_sent_while_the_board_resets_reaches_the_new_firmware",
          "test_flash_a_blank_virtual_board_then_use_it", "test_default_flash_holds_the_firmware",
          "test_calibration_tasks_and_pose_persist_across_resets",
          "test_mpremote_mount_lends_the_pc_folder"}
@@ -135,6 +136,18 @@ def test_blank_board_has_an_empty_flash_and_a_repl():
         assert bits == 32 and 0.95 * cap <= total <= cap
         out = mpremote(vb.port, "exec", "try:\n b = bytearray(%d)\nexcept MemoryError:\n print('MemoryError')" % cap)
         assert "MemoryError" in out
+
+
+@smoke
+def test_input_sent_while_the_board_resets_reaches_the_new_firmware(board):
+    """A line sent in the same write as RESET (the stand-in's machine.reset()): the old
+    firmware never reads it, and its bytes are in the board's buffer, the UART or QEMU when
+    the reset comes. None is lost: the new firmware answers it (rwqemu.c carries them)."""
+    with Term(board.port) as t:
+        assert boot_number(t.ask()) == 1
+        for n in range(2, 6):
+            t.send(b"RESET\nABC\n")
+            t.expect(rb"standin boot %d\r\nok 414243\r\n" % n)
 
 
 @smoke

@@ -13,7 +13,8 @@
 //   - boot: frozen _boot.py (mounts littlefs), boot.py, then in the friendly REPL _plant.py
 //     and main.py, as a board runs main.py after each reset;
 //   - rwqemu.host_read/host_append: files on the PC (filling a flash, the plant's trace);
-//   - rwqemu.reset(), a hard reset (SYSRESETREQ: QEMU reloads the image, the flash stays);
+//   - rwqemu.reset(), a hard reset (SYSRESETREQ: QEMU reloads the image, the flash stays;
+//     unread input is carried to the next boot);
 //   - mp_hal_time_ns (littlefs stamps files) from the host's clock.
 #include <string.h>
 
@@ -244,6 +245,7 @@ typedef struct {
 } uart_t;
 #define UART0 ((uart_t *)0x40004000)
 #define STATE_RXFULL (2)
+#define CTRL_RX_EN (2)
 #define CTRL_RX_INTEN (8)
 #define INT_RX (2)
 #define UART0_RX_IRQ (0)
@@ -261,20 +263,66 @@ static volatile uint32_t rx_head, rx_tail;   // head: next write (IRQ), tail: ne
 static volatile bool booting = true, boot_interrupted;
 static volatile bool starting_main;        // past _boot.py and boot.py: a Ctrl-C may stop code
 
-// take bytes from the UART while there is room; the interrupt character goes to the VM
+// one received byte: the interrupt character goes to the VM, the rest to the buffer
+static void rx_take(int c) {
+    if (c == mp_interrupt_char) {
+        mp_sched_keyboard_interrupt();
+    } else if (c == 3 && booting) {
+        boot_interrupted = true;
+        if (starting_main) {
+            mp_sched_keyboard_interrupt();  // raised when main.py's first line runs
+        }
+    } else {
+        rx_buf[rx_head % RX_SIZE] = (uint8_t)c;
+        rx_head++;
+    }
+}
+
+// take bytes from the UART while there is room
 static void rx_drain(void) {
     while ((UART0->STATE & STATE_RXFULL) && rx_head - rx_tail < RX_SIZE) {
-        int c = UART0->DATA & 0xff;
-        if (c == mp_interrupt_char) {
-            mp_sched_keyboard_interrupt();
-        } else if (c == 3 && booting) {
-            boot_interrupted = true;
-            if (starting_main) {
-                mp_sched_keyboard_interrupt();  // raised when main.py's first line runs
-            }
-        } else {
-            rx_buf[rx_head % RX_SIZE] = (uint8_t)c;
-            rx_head++;
+        rx_take(UART0->DATA & 0xff);
+    }
+}
+
+// Input across a hard reset: what the host sent that the firmware had not acted on (the
+// buffer's unread bytes, a Ctrl-C not raised yet, the byte in the UART) is carried to the
+// next boot in RAM past .bss, which neither QEMU's reset (it reloads the image's segment)
+// nor the start-up code touches. The host's later bytes wait in QEMU: the UART's receiver
+// is off from the reset until uart_init. So a tool's Ctrl-C sent while the board resets
+// (mpremote right after `mpremote reset`) reaches the new firmware, as a Pico's USB input
+// waits for it.
+#define CARRY_MAGIC (0x52574352u)           // "RWCR"
+typedef struct {
+    uint32_t magic, n;
+    uint8_t data[RX_SIZE + 2];
+} carry_t;
+extern uint32_t _ebss;
+#define CARRY ((carry_t *)(((uintptr_t)&_ebss + 7) & ~(uintptr_t)7))
+
+static void carry_input(void) {
+    carry_t *k = CARRY;
+    uint32_t n = 0;
+    if (MP_STATE_THREAD(mp_pending_exception) == MP_OBJ_FROM_PTR(&MP_STATE_VM(mp_kbd_exception))) {
+        k->data[n++] = 3;
+    }
+    while (rx_tail != rx_head && n < RX_SIZE + 1) {
+        k->data[n++] = rx_buf[rx_tail % RX_SIZE];
+        rx_tail++;
+    }
+    if (UART0->STATE & STATE_RXFULL) {
+        k->data[n++] = UART0->DATA & 0xff;
+    }
+    k->n = n;
+    k->magic = CARRY_MAGIC;
+}
+
+static void take_carried(void) {
+    carry_t *k = CARRY;
+    if (k->magic == CARRY_MAGIC) {
+        k->magic = 0;
+        for (uint32_t i = 0; i < k->n && i < RX_SIZE + 2; i++) {
+            rx_take(k->data[i]);
         }
     }
 }
@@ -305,6 +353,7 @@ void __wrap_uart_init(void) {
     vectors[15] = (uint32_t)systick;
     FPGAIO_PRESCALE = 24;                   // COUNTER in µs
     SCB_VTOR = (uint32_t)vectors;
+    take_carried();     // input sent while the board reset, before any that came since
     UART0->CTRL |= CTRL_RX_INTEN;
     NVIC_ISER = (1u << UART0_RX_IRQ) | (1u << TIMER0_IRQ);
     rx_poll();          // a byte that came before the interrupt was on raises none: take it
@@ -477,6 +526,9 @@ static MP_DEFINE_CONST_OBJ_TYPE(flash_type, MP_QSTR_Flash, MP_TYPE_FLAG_NONE,
 
 // ---------------------------------------------------------------------------- module
 static mp_obj_t rw_reset(void) {
+    __asm__ volatile ("cpsid i");
+    UART0->CTRL &= ~CTRL_RX_EN;             // QEMU holds the host's next bytes from here
+    carry_input();
     SCB_AIRCR = (0x5fau << 16) | (1u << 2);  // SYSRESETREQ
     for (;;) {
         __asm__ volatile ("wfi");

@@ -71,6 +71,25 @@ def test_jog_errors():
     r.close()
 
 
+def test_feeds_below_one_mm_per_min_play_at_one():
+    # GRBL's MINIMUM_FEED_RATE: F0.0000001 would take 1e7 min a millimetre (the fuzz's
+    # 1.4e-45, 1e45) and hold every line after it (a G10 waits for the queue) for ever
+    r = ready("gc_min_feed")
+    for line in ("$J=G91X1F0.0000001", "G1 G91 X1 F0.0000001"):
+        x0 = r.status()["MPos"][0]
+        out = r.cmd(line)
+        assert out == ["ok"], (line, out)
+        r.cycles(150)                       # 3 s: 0.05 mm at 1 mm/min
+        dx = r.status()["MPos"][0] - x0
+        assert 0.03 < dx < 0.07, (line, dx)
+        r.send(b"\x85" if line[0] == "$" else b"!\x18")
+        r.cycles(5)
+        r.take()
+        if line[0] != "$":
+            r.cmd("$X")
+    r.close()
+
+
 def test_jog_cancel_and_hold_cancel_a_jog():
     r = ready("gc_cancel")
     r.cmd("$J=G91X30F300")
@@ -123,7 +142,8 @@ def test_gcode_words_and_errors():
     assert r.app.q_cmd == before and r.app.queue == []
     for line in ("G17 G40 G49 G54 G61 G94 G90 G21", "M5", "M9", "S0 T0", "(only a comment)", "; another",
                  "%", "G91.1"):
-        assert r.cmd(line) == ["ok"], line
+        out = r.cmd(line)
+        assert out == ["ok"], (line, out)
     r.close()
 
 
