@@ -62,6 +62,11 @@ def measure(name, fn, cases, inner=10, target_us=None, target_bytes=None, cpytho
     nogc=False: a case that allocates more than a board's heap holds, collections included."""
     times = []
     allocs = []
+    if BOARD and nogc:
+        for case in cases:
+            times.append(_board_case(fn, case, inner, allocs))
+        report(name, times, allocs, target_us, target_bytes, cpython_target_us)
+        return
     for case in cases:
         gc_off(nogc)
         t0 = _now_ns()
@@ -80,6 +85,40 @@ def measure(name, fn, cases, inner=10, target_us=None, target_bytes=None, cpytho
             gc.enable()
             allocs.append(b - a)
     report(name, times, allocs, target_us, target_bytes, cpython_target_us)
+
+
+def _board_case(fn, case, inner, allocs):
+    """µs per call of one case on a board, the collector off: a first call, after a
+    collection, gives the bytes it allocates (into allocs); then `inner` calls in a row, or,
+    when that many would fill half the free heap (a jog step that lands on a joint limit
+    allocates ~10x a plain step), each after a collection of its own."""
+    gc.collect()
+    gc.disable()
+    a = gc.mem_alloc()
+    fn(*case)
+    used = gc.mem_alloc() - a
+    gc.enable()
+    if len(allocs) < 200:
+        allocs.append(used)
+    gc.collect()
+    if used * inner < gc.mem_free() // 2:
+        gc.disable()
+        t0 = _now_ns()
+        for _ in range(inner):
+            fn(*case)
+        t1 = _now_ns()
+        gc.enable()
+        return _diff_ns(t0, t1) / inner / 1000.0
+    total = 0
+    for _ in range(inner):
+        gc.collect()
+        gc.disable()
+        t0 = _now_ns()
+        fn(*case)
+        t1 = _now_ns()
+        gc.enable()
+        total += _diff_ns(t0, t1)
+    return total / inner / 1000.0
 
 
 def report(name, times_us, allocs=None, target_us=None, target_bytes=None, cpython_target_us=None):

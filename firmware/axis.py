@@ -33,13 +33,6 @@ MOVE = "move"        # following a trapezoid to a target
 HOME = "home"        # homing
 FAULT = "fault"      # stopped by a fault; clear_fault() to go on
 
-# homing phases
-_H_CLEAR = const(0)    # the switch is already closed: get off it
-_H_SEEK = const(1)     # fast toward the switch
-_H_BACK = const(2)     # back off after the fast hit
-_H_SLOW = const(3)     # slow toward the switch: this edge is the reference
-_H_PARK = const(4)     # to the park position
-
 _FINE = const(16)      # setpoint, target: counts * 2^16
 _VEL = const(10)       # setpoint speed: fine units * 2^-10 per us; a step is (v * us) >> _VEL
 _MEAS = const(20)      # measured speed: counts * 2^-20 per us (= setpoint speed >> 6)
@@ -59,6 +52,66 @@ def _fixed(g, xmax):
     while s < 40 and abs(g) * (1 << (s + 1)) * xmax < _SMALL:
         s += 1
     return int(round(g * (1 << s))), s
+
+
+def _steps(D):
+    """The largest m with m (m + 1) / 2 <= D (integers): update()'s braking steps, far off."""
+    m = (int(sqrt(8 * D + 1)) - 1) >> 1                 # to its rounding
+    while (m + 1) * (m + 2) >> 1 <= D:
+        m += 1
+    while m * (m + 1) >> 1 > D:
+        m -= 1
+    return m
+
+
+def _configure(ax, cfg):
+    """Axis's settings from cfg (shared_params.json "axis"), and the loop's gains and limits
+    in the fixed point update() works in (units in the module comment). Needs ax.lo, ax.hi."""
+    cpm = cfg["counts_per_motor_rev"] * cfg["gear_ratio"] / cfg["lead_mm_per_rev"]
+    ax.cpm = cpm
+    ax.vmax = float(cfg["max_speed_mm_s"])
+    ax.amax = float(cfg["max_accel_mm_s2"])
+    ax.umax = float(cfg["max_effort"])
+    ax.band = float(cfg["in_position_mm"])
+    ax.stall_s = cfg["stall_time_ms"] / 1000.0
+    ax.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
+    ax.hfast = float(cfg["home_speed_mm_s"])
+    ax.hslow = float(cfg["home_slow_mm_s"])
+    ax.hback = float(cfg["home_backoff_mm"])
+    ax.hpos = float(cfg["endstop_mm"])
+    ax.htime = float(cfg["home_timeout_s"])
+    ax._htime_us = int(ax.htime * 1000000.0 + 0.5)
+    ax.htravel = float(cfg["home_travel_mm"])
+    # the fixed-point forms
+    ax._fpm = cpm * (1 << _FINE)                    # fine units per mm
+    ax._vpm = cpm * (1 << (_FINE + _VEL)) / 1e6     # speed units per mm/s
+    ax._vm = int(ax.vmax * ax._vpm)                 # rounded down: never above vmax
+    ax._acc = int(ax.amax * ax._vpm / 1e6 * (1 << _ACC))
+    ax._jfast = int(ax.hfast * ax._vpm)
+    ax._jslow = int(ax.hslow * ax._vpm)
+    ax._um = int(ax.umax * _DUTY)
+    ax._u0 = int(float(cfg["deadband_effort"]) * _DUTY + 0.5)
+    ax._ilim = int(float(cfg["i_limit"]) * _DUTY * (1 << _INT))
+    ax._band = int(ax.band * cpm * (1 << _ERR))
+    ax._stall_u = int(float(cfg["stall_effort"]) * _DUTY + 0.5)
+    ax._stall_n = int(cfg["stall_counts"])
+    ax._stall_us = int(cfg["stall_time_ms"]) * 1000
+    emax = int(cpm * (1 << _ERR)) + 1               # errors up to 1 mm
+    vmeas = (ax._vm >> (_FINE + _VEL - _MEAS)) * 2 + 1    # measured speeds
+    e_mm = 1.0 / (cpm * (1 << _ERR))                # mm per error unit
+    m_mms = 1e6 / (cpm * (1 << _MEAS))              # mm/s per measured speed unit
+    ax._kp, ax._kp_s = _fixed(float(cfg["kp"]) * _DUTY * e_mm, emax)
+    kd = float(cfg["kd"]) * _DUTY * m_mms
+    ax._kd, ax._kd_s = _fixed(kd, vmeas)
+    # feed-forward and the setpoint's side of the D term share their input
+    ax._kw, ax._kw_s = _fixed(float(cfg["kff"]) * _DUTY * m_mms + kd, vmeas)
+    # integ += ki e dt: ((e * us) >> _IDT) duty * 2^_INT per unit
+    ax._ki, ax._ki_s = _fixed(float(cfg["ki"]) * _DUTY * (1 << _INT) * e_mm
+                              * (1 << _IDT) / 1e6, emax * 2000 >> _IDT)
+    # beyond these the carriage is where no command sent it: an overrun fault
+    # (in counts: p < ceil(x) is p < x for an integer p)
+    ax._plo = ceil((min(ax.lo, ax.hpos) - 1.0) * cpm)
+    ax._phi = floor((max(ax.hi, ax.hpos) + 1.0) * cpm)
 
 
 class _ByEffort:
@@ -90,51 +143,7 @@ class Axis:
         self._count = encoder.count           # bound once: no lookup per update
         self.lo = float(lo)
         self.hi = float(hi)
-        cpm = cfg["counts_per_motor_rev"] * cfg["gear_ratio"] / cfg["lead_mm_per_rev"]
-        self.cpm = cpm
-        self.vmax = float(cfg["max_speed_mm_s"])
-        self.amax = float(cfg["max_accel_mm_s2"])
-        self.umax = float(cfg["max_effort"])
-        self.band = float(cfg["in_position_mm"])
-        self.stall_s = cfg["stall_time_ms"] / 1000.0
-        self.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
-        self.hfast = float(cfg["home_speed_mm_s"])
-        self.hslow = float(cfg["home_slow_mm_s"])
-        self.hback = float(cfg["home_backoff_mm"])
-        self.hpos = float(cfg["endstop_mm"])
-        self.htime = float(cfg["home_timeout_s"])
-        self._htime_us = int(self.htime * 1000000.0 + 0.5)
-        self.htravel = float(cfg["home_travel_mm"])
-        # the fixed-point forms (units in the module comment)
-        self._fpm = cpm * (1 << _FINE)                  # fine units per mm
-        self._vpm = cpm * (1 << (_FINE + _VEL)) / 1e6   # speed units per mm/s
-        self._vm = int(self.vmax * self._vpm)           # rounded down: never above vmax
-        self._acc = int(self.amax * self._vpm / 1e6 * (1 << _ACC))
-        self._jfast = int(self.hfast * self._vpm)
-        self._jslow = int(self.hslow * self._vpm)
-        self._um = int(self.umax * _DUTY)
-        self._u0 = int(float(cfg["deadband_effort"]) * _DUTY + 0.5)
-        self._ilim = int(float(cfg["i_limit"]) * _DUTY * (1 << _INT))
-        self._band = int(self.band * cpm * (1 << _ERR))
-        self._stall_u = int(float(cfg["stall_effort"]) * _DUTY + 0.5)
-        self._stall_n = int(cfg["stall_counts"])
-        self._stall_us = int(cfg["stall_time_ms"]) * 1000
-        emax = int(cpm * (1 << _ERR)) + 1                # errors up to 1 mm
-        vmeas = (self._vm >> (_FINE + _VEL - _MEAS)) * 2 + 1    # measured speeds
-        e_mm = 1.0 / (cpm * (1 << _ERR))                 # mm per error unit
-        m_mms = 1e6 / (cpm * (1 << _MEAS))               # mm/s per measured speed unit
-        self._kp, self._kp_s = _fixed(float(cfg["kp"]) * _DUTY * e_mm, emax)
-        kd = float(cfg["kd"]) * _DUTY * m_mms
-        self._kd, self._kd_s = _fixed(kd, vmeas)
-        # feed-forward and the setpoint's side of the D term share their input
-        self._kw, self._kw_s = _fixed(float(cfg["kff"]) * _DUTY * m_mms + kd, vmeas)
-        # integ += ki e dt: ((e * us) >> _IDT) duty * 2^_INT per unit
-        self._ki, self._ki_s = _fixed(float(cfg["ki"]) * _DUTY * (1 << _INT) * e_mm
-                                      * (1 << _IDT) / 1e6, emax * 2000 >> _IDT)
-        # beyond these the carriage is where no command sent it: an overrun fault
-        # (in counts: p < ceil(x) is p < x for an integer p)
-        self._plo = ceil((min(self.lo, self.hpos) - 1.0) * cpm)
-        self._phi = floor((max(self.hi, self.hpos) + 1.0) * cpm)
+        _configure(self, cfg)
         self.c0 = encoder.count()      # count at 0 mm (a guess until homed)
         self.homed = False
         self.state = OFF
@@ -154,9 +163,7 @@ class Axis:
         self._stall_t = 0              # us pushing hard without moving
         self._still = None             # the duty held while nothing changes (update())
         self._stall_c = 0
-        self._phase = 0
-        self._ht = 0                   # us since homing started
-        self._hstart = 0.0
+        self._seek_step = None         # homing.seek_step (its state: _phase, _ht, _hstart)
         self._m = 0                    # the braking steps' count the last update found
         self._read()
         self.motor.coast()
@@ -195,20 +202,11 @@ class Axis:
             self.state = MOVE
 
     def home(self):
-        """Start homing; update() carries it out. state goes HOME -> IDLE (or FAULT)."""
-        if self.state == FAULT:
-            raise ValueError("l2: fault (%s); clear_fault() first" % self.fault)
-        self._hold_here()
-        self.homed = False
-        self._ht = 0
-        self._hstart = self.position
-        self.state = HOME
-        if self.endstop.closed():
-            self._phase = _H_CLEAR
-            self._jog = self._jslow if self.hdir < 0 else -self._jslow
-        else:
-            self._phase = _H_SEEK
-            self._jog = self._jfast if self.hdir > 0 else -self._jfast
+        """Start homing (homing.seek: the end stop's seek); update() carries it out. state
+        goes HOME -> IDLE (or FAULT)."""
+        import homing          # on first use: loaded only by a session that homes
+        self._seek_step = homing.seek_step
+        homing.seek(self)
 
     def set_position(self, mm):
         """Declare the present position to be mm (no end stop involved) and count as homed."""
@@ -239,9 +237,6 @@ class Axis:
 
     def busy(self):
         return self.state == MOVE or self.state == HOME
-
-    def in_position(self):
-        return self.state == IDLE and abs(self.position - self.target) <= self.band
 
     # ------------------------------------------------------------------ internals
     def _read(self):
@@ -290,43 +285,6 @@ class Axis:
         self.sp_vel = 0.0
         self._jog = 0
 
-    def _home_step(self, us):
-        self._ht += us
-        if self._ht > self._htime_us:
-            self._trip("homing timed out after %g s" % self.htime)
-            return
-        closed = self.endstop.closed()
-        ph = self._phase
-        if ph == _H_CLEAR:
-            if not closed and abs(self.position - self._hstart) >= self.hback:
-                self._phase = _H_SLOW
-                self._jog = self._jslow if self.hdir > 0 else -self._jslow
-        elif ph == _H_SEEK:
-            if closed:
-                self._phase = _H_BACK
-                self._jog = 0
-                self._aim(self.position - self.hdir * self.hback)
-                self._hstart = self.position
-            elif abs(self.position - self._hstart) > self.htravel:
-                self._trip("homing: no end stop within %g mm" % self.htravel)
-        elif ph == _H_BACK:
-            if self._v == 0 and self._sp == self._tg and not closed:
-                self._phase = _H_SLOW
-                self._jog = self._jslow if self.hdir > 0 else -self._jslow
-        elif ph == _H_SLOW:
-            if closed:
-                # this count is the end stop: re-zero so that it reads endstop_mm
-                self._rezero(int(round(self.hpos * self.cpm)))
-                self.homed = True
-                self._jog = 0
-                self._aim(min(self.hi, max(self.lo, self.hpos - self.hdir * self.hback)))
-                self._phase = _H_PARK
-            elif abs(self.position - self._hstart) > self.htravel:
-                self._trip("homing: no end stop within %g mm" % self.htravel)
-        elif ph == _H_PARK:
-            if self._v == 0 and self._sp == self._tg:
-                self.state = MOVE       # settles in update() like any move
-
     def update(self, dt):
         """One control period of dt seconds: read, generate, control, check, drive."""
         c = self._count()
@@ -349,7 +307,7 @@ class Axis:
             if st != HOME:          # off or fault
                 self._still = None
                 return
-            self._home_step(us)
+            self._seek_step(self, us)
             if self.state == FAULT:
                 return
             p = self._p             # (it may have re-zeroed)
@@ -400,11 +358,7 @@ class Axis:
                                 t += m
                                 k -= 1
                             if not k:                           # far off: the square root
-                                m = (int(sqrt(8 * D + 1)) - 1) >> 1     # to its rounding
-                                while (m + 1) * (m + 2) >> 1 <= D:
-                                    m += 1
-                                while m * (m + 1) >> 1 > D:
-                                    m -= 1
+                                m = _steps(D)
                                 t = m * (m + 1) >> 1
                             self._m = m
                             vs = m * adt + ((ad - q * t) << _VEL) // ((m + 1) * us)

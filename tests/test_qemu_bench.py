@@ -162,3 +162,18 @@ def test_summary_puts_the_three_targets_side_by_side(tmp_path):
                       "RP2040, mean busy": "41.2%", "RP2040, needed": "41.5%",
                       "RP2040, worst period": "102.5%"}]
     assert "Measured 2026-01-03: the emulated RP2040." in text
+
+
+def test_a_case_that_allocates_more_than_the_heap_is_timed_call_by_call(qemu_build):
+    """benchkit on a board times `inner` calls with the collector off; a case whose 10 calls
+    would fill the heap (a jog step landing on a joint limit: 40 KB a call on a Pico) is timed
+    call by call, each after a collection: a figure, and its bytes, not a MemoryError."""
+    from host import vboard_qemu as vq
+    src = ("import benchkit\n"
+           "def big(n):\n    return bytearray(n)\n"
+           "benchkit.measure('big', big, [(60000,), (60000,), (1000,)], inner=10)\n")
+    out = vq.run_script(src, heap=192 * 1024, icount=True, timeout=120)
+    line = [x for x in out.splitlines() if x.startswith("BENCH big ")]
+    assert line, out
+    us, alloc = float(line[0].split()[2]), int(line[0].split()[3])
+    assert us > 0 and 60000 <= alloc < 61000, line

@@ -9,6 +9,11 @@ from fwtest import params, raises, rng, uniform
 DT = 0.001
 
 
+def in_position(ax):
+    """Idle and within in_position_mm of the target."""
+    return ax.state == axis.IDLE and abs(ax.position - ax.target) <= ax.band
+
+
 def rig(l2=0.0, homed=True, **kw):
     """Plant + board + axis on the simulated rp2; the axis told where it is unless homed=False."""
     p = params()
@@ -154,7 +159,7 @@ def test_homing_finds_the_end_stop_and_zeroes():
             hi = max(hi, pl.l2)
         assert ax.state == axis.IDLE and ax.homed, (start, ax.state, ax.fault)
         run(pl, ax, 0.3)                # parked setpoint reached: let the carriage settle
-        assert ax.in_position(), (start, ax.position, ax.target)
+        assert in_position(ax), (start, ax.position, ax.target)
         # re-zeroing moved the setpoint with the scale: the carriage went straight to the
         # switch and back to the park position, nowhere else
         assert lo >= p["axis"]["endstop_mm"] - 0.5 and hi <= max(start, -22.0) + 0.1, (start, lo, hi)
@@ -194,7 +199,7 @@ def test_holding_still_keeps_its_duty_and_wakes_on_any_change():
     pl, b, ax = rig(3.0)
     pl.load = 0.2 * pl.acc_stall           # a push the loop holds inside its band
     run(pl, ax, 0.8)
-    assert ax.state == axis.IDLE and ax.in_position() and b.motor.duty != 0, b.motor.duty
+    assert in_position(ax) and b.motor.duty != 0, b.motor.duty
     held = b.motor.duty
     b.motor.coast()                         # someone else let the motor go: the loop drives again
     run(pl, ax, 0.002)
