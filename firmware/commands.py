@@ -155,10 +155,7 @@ def cmd_jogv(app, args):
 
 
 def cmd_speed(app, args):
-    (v,) = proto.parse_numbers(args, 1)
-    if not 1.0 <= v <= 100.0:
-        raise proto.ProtocolError(proto.E_BAD_VALUE, "SPEED is a percentage from 1 to 100")
-    app.speed_pct = v
+    app.speed_pct = proto.parse_value(args, 1.0, 100.0, "SPEED is a percentage from 1 to 100")
 
 
 def cmd_unlock(app, args):

@@ -269,6 +269,15 @@ def parse_numbers(args, lo, hi=None):
     return [parse_number(a) for a in args]
 
 
+def parse_value(args, lo, hi, what):
+    """The one number of args, lo <= v <= hi, else error 209 saying what it is: `what` e.g.
+    'SPEED is a percentage from 1 to 100'."""
+    (v,) = parse_numbers(args, 1)
+    if not lo <= v <= hi:
+        raise ProtocolError(E_BAD_VALUE, what)
+    return v
+
+
 def fmt3(values):
     """'1.000,-2.500,0.000': three decimals, -0.000 printed as 0.000."""
     out = []

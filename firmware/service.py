@@ -67,10 +67,7 @@ def cmd_payload(app, args):
     if not args:
         app.write("[PAYLOAD:%.4f]" % app.payload_kg)
         return
-    (v,) = proto.parse_numbers(args, 1)
-    if not 0.0 <= v <= 2.0:
-        raise proto.ProtocolError(proto.E_BAD_VALUE, "PAYLOAD is a mass from 0 to 2 kg")
-    app.payload_kg = v
+    app.payload_kg = proto.parse_value(args, 0.0, 2.0, "PAYLOAD is a mass from 0 to 2 kg")
 
 
 def cmd_servo(app, args):

@@ -20,7 +20,6 @@ import datetime
 import json
 import os
 import platform
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -256,11 +255,7 @@ def table(results: dict[str, list[dict]]) -> str:
 
 def write_block(begin: str, end: str, text: str) -> None:
     doc = DOC.read_text() if DOC.exists() else f"# Performance\n\n{begin}\n{end}\n"
-    if begin not in doc:
-        doc += f"\n{begin}\n{end}\n"
-    doc = re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda m: f"{begin}\n{text}\n{end}",
-                 doc, flags=re.S)
-    DOC.write_text(doc)
+    DOC.write_text(bench_table.replace_block(doc, begin, end, text))
 
 
 def main_qemu(args: argparse.Namespace, scripts: list[Path]) -> int:

@@ -170,14 +170,15 @@ def main(argv: list[str] | None = None) -> int:
     text = stamp + "\n\n" + table(result)
     print(text)
     if args.write:
-        doc = DOC.read_text()
-        if BEGIN not in doc:
-            doc += f"\n{BEGIN}\n{END}\n"
-        doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda m: f"{BEGIN}\n{text}\n{END}",
-                     doc, flags=re.S)
-        DOC.write_text(doc)
-        bench_table.update(DOC)
+        write_doc(text)
     return 0 if met(result) else 1
+
+
+def write_doc(text: str, doc: Path = DOC) -> None:
+    """Put text between the bench-pico markers of doc (added at its end if missing), then
+    build the three-target summary again (host/bench_table.py)."""
+    doc.write_text(bench_table.replace_block(doc.read_text(), BEGIN, END, text))
+    bench_table.update(doc)
 
 
 if __name__ == "__main__":

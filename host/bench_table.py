@@ -133,12 +133,15 @@ def summary(doc: str) -> str:
     return "\n".join(lines)
 
 
+def replace_block(doc: str, begin: str, end: str, text: str) -> str:
+    """doc with text between the markers begin and end (both appended when missing)."""
+    if begin not in doc:
+        doc += f"\n{begin}\n{end}\n"
+    return re.sub(re.escape(begin) + ".*?" + re.escape(end), lambda m: f"{begin}\n{text}\n{end}",
+                  doc, flags=re.S)
+
+
 def update(path: Path) -> None:
     """Rebuild the summary block of the file at path (appended when it has none)."""
     doc = path.read_text()
-    if BEGIN not in doc:
-        doc += f"\n{BEGIN}\n{END}\n"
-    text = summary(doc)
-    doc = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda m: f"{BEGIN}\n{text}\n{END}",
-                 doc, flags=re.S)
-    path.write_text(doc)
+    path.write_text(replace_block(doc, BEGIN, END, summary(doc)))

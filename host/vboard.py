@@ -14,7 +14,8 @@ KeyboardInterrupt. The supervisor relays bytes both ways and plays the board's r
 - any other exit (machine.reset() of sim/machine.py raises SystemExit("machine.reset()"),
   status 1; a crash): a hard reset, main.py runs.
 
-No client connected: the board's output is dropped, as a USB serial port nobody opened does.
+No client connected: the board's last 4 KB of output are kept for the first client (boot
+messages), as a UART board's are. The user's side (the pty, its client) is host/userport.py.
 See docs/vboard.md.
 """
 from __future__ import annotations
@@ -29,13 +30,14 @@ import shutil
 import signal
 import subprocess
 import sys
-import tempfile
 import termios
 import time
 from pathlib import Path
 from typing import IO, Sequence
 
 from host.ttygate import InputGate
+from host.userport import UserPort, VBoardError, _raw_mode
+from host.userport import KEPT_MAX, OUT_MAX, TMP_PREFIX, sweep_stale  # noqa: F401 (the boards' names)
 
 ROOT = Path(__file__).resolve().parent.parent
 FIRMWARE = ROOT / "firmware"
@@ -55,10 +57,7 @@ CHIPS = ("esp32", "rp2")
 # size (x2 on 64 bits), so the same objects fit as on the board (each takes twice the bytes)
 MIN_HEAP = 32 * 1024             # the unix port needs some heap to start at all
 MAX_HEAP = 64 * 1024 * 1024
-OUT_MAX = 64 * 1024              # output held for a slow client; older bytes are dropped
-KEPT_MAX = 4096                  # output kept while nobody is connected, for the first client
 IN_MAX = 4096                    # input held for the child; more waits in the user's pty
-TMP_PREFIX = "robotworks-vboard-"
 
 RAW_BANNER = b"raw REPL; CTRL-B to exit"
 FRIENDLY_BANNER = b'Type "help()" for more information.'
@@ -75,10 +74,6 @@ try:
 except OSError:      # pragma: no cover - not Linux
     _libc = None
 PR_SET_PDEATHSIG = 1
-
-
-class VBoardError(Exception):
-    """The virtual board cannot start (one line for the user)."""
 
 
 def parse_size(text: str | int) -> int:
@@ -138,24 +133,6 @@ def fill_flash(flash: Path, firmware: Path = FIRMWARE, params: Path = PARAMS) ->
         shutil.copyfile(src, flash / name)
 
 
-def _raw_mode(fd: int, isig: bool) -> None:
-    """Bytes through unchanged (no echo, no line editing, no CR/LF mapping, 8 bits). With isig,
-    Ctrl-C (only it) raises SIGINT in the terminal's foreground process, input kept (NOFLSH)."""
-    a = termios.tcgetattr(fd)
-    a[0] = 0                                              # iflag: no ICRNL, IXON, ISTRIP
-    a[1] = 0                                              # oflag: no OPOST/ONLCR
-    a[2] = termios.CS8 | termios.CREAD | termios.CLOCAL
-    a[3] = (termios.ISIG | termios.NOFLSH) if isig else 0
-    cc = a[6]
-    for i in range(len(cc)):
-        cc[i] = 0                                         # every special character disabled...
-    if isig:
-        cc[termios.VINTR] = 3                             # ...but Ctrl-C
-    cc[termios.VMIN] = 1
-    cc[termios.VTIME] = 0
-    termios.tcsetattr(fd, termios.TCSANOW, a)
-
-
 def _child_setup() -> None:  # pragma: no cover - runs in the child between fork and exec
     import fcntl
     fcntl.ioctl(0, termios.TIOCSCTTY, 0)                  # its pty is its controlling terminal
@@ -167,26 +144,7 @@ def _child_setup() -> None:  # pragma: no cover - runs in the child between fork
         _libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)     # never outlive the supervisor
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def sweep_stale(tmp: str | None = None) -> None:
-    """Remove temp folders of virtual boards whose supervisor died without cleaning up (SIGKILL)."""
-    base = Path(tmp or tempfile.gettempdir())
-    for d in base.glob(TMP_PREFIX + "*"):
-        m = re.match(re.escape(TMP_PREFIX) + r"(\d+)-", d.name)
-        if m and not _pid_alive(int(m.group(1))):
-            shutil.rmtree(d, ignore_errors=True)
-
-
-class VirtualBoard:
+class VirtualBoard(UserPort):
     """Supervisor of one virtual board. open() -> port path; serve() until stop(); close().
 
     flash: folder playing the flash (kept); None: a temporary one, removed by close().
@@ -199,26 +157,16 @@ class VirtualBoard:
                  micropython: str | None = None, chip: str = "esp32") -> None:
         if chip not in CHIPS:
             raise VBoardError(f"unknown chip {chip!r}: one of {', '.join(CHIPS)}")
+        super().__init__(flash, blank)
         self.chip = chip
         self.heap = parse_size(heap)
-        self.blank = blank
         self.params = Path(params)
         self.firmware = Path(firmware)
         self.sim = Path(sim)
         self.micropython = micropython or find_micropython()
-        self._flash_arg = Path(flash) if flash is not None else None
-        self.flash: Path | None = None
-        self.tmp: Path | None = None
-        self.port = ""
-        self.user_fd = -1
-        self.connected = False
         self.child: subprocess.Popen | None = None
         self.child_fd = -1
         self.resets = 0
-        self._stop = False
-        self._wake_r = self._wake_w = -1
-        self._out = bytearray()      # to the user
-        self._kept = bytearray()     # said while nobody was connected (boot messages)
         self._in = bytearray()       # to the child
         self._tail = b""             # last child output, for the REPL mode and reset reason
         self._raw = False            # the child is in the raw REPL
@@ -239,55 +187,20 @@ class VirtualBoard:
         """Make the flash folder and the user's pseudo-terminal; start the firmware. Port path."""
         if not self.sim.is_dir():
             raise VBoardError(f"the mock machine is missing: {self.sim} is not a folder")
-        sweep_stale()
-        self.tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{os.getpid()}-"))
         try:
-            if self._flash_arg is None:
-                self.flash = self.tmp / "flash"
-                self.flash.mkdir()
-            else:
-                self.flash = self._flash_arg.resolve()
-                self.flash.mkdir(parents=True, exist_ok=True)
-                if self.blank and any(self.flash.iterdir()):
-                    raise VBoardError(f"--blank: the flash folder {self.flash} is not empty")
+            self._make_folders()
             self._prepare_flash()
-            master, slave = os.openpty()
-            self.port = os.ttyname(slave)
-            _raw_mode(slave, isig=False)
-            os.close(slave)              # nobody connected yet (POLLHUP on the master)
-            os.set_blocking(master, False)
-            self.user_fd = master
-            self._wake_r, self._wake_w = os.pipe()
-            for fd in (self._wake_r, self._wake_w):
-                os.set_blocking(fd, False)
+            self._open_port()
             self._spawn(run_main=True)
         except BaseException:
             self.close()
             raise
         return self.port
 
-    def stop(self, *_: object) -> None:
-        """Ask serve() to return (safe from a signal handler)."""
-        self._stop = True
-        if self._wake_w >= 0:
-            try:
-                os.write(self._wake_w, b"x")
-            except OSError:
-                pass
-
     def close(self) -> None:
         """Stop the firmware, close the ports, remove the temporary folder."""
         self._kill_child()
-        for fd in (self.user_fd, self._wake_r, self._wake_w):
-            if fd >= 0:
-                try:
-                    os.close(fd)
-                except OSError:
-                    pass
-        self.user_fd = self._wake_r = self._wake_w = -1
-        if self.tmp is not None:
-            shutil.rmtree(self.tmp, ignore_errors=True)
-            self.tmp = None
+        self._close_port()
 
     def _prepare_flash(self) -> None:
         """An empty flash gets the firmware and the parameters (unless blank)."""
@@ -295,12 +208,8 @@ class VirtualBoard:
             check_params(self.params, self.chip)
             fill_flash(self.flash, self.firmware, self.params)
 
-    def __enter__(self) -> "VirtualBoard":
-        self.open()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def _announce(self) -> dict[str, object]:
+        return {"flash": str(self.flash), "heap": self.heap}
 
     # ------------------------------------------------------------------ the child
     def _command(self) -> list[str]:
@@ -402,14 +311,6 @@ class VirtualBoard:
         return rc == 0 or b"machine.soft_reset()" in self._tail[-48:]
 
     # ------------------------------------------------------------------ the relay
-    def _to_user(self, data: bytes) -> None:
-        """Output for the client; while nobody is connected the last KEPT_MAX bytes are kept
-        for the next one, as a board keeps its boot messages (ALARM:12, a traceback)."""
-        buf, limit = (self._out, OUT_MAX) if self.connected else (self._kept, KEPT_MAX)
-        buf += data
-        if len(buf) > limit:
-            del buf[:len(buf) - limit]
-
     def _from_child(self, data: bytes) -> None:
         if self._gate is not None:
             self._gate.output(data)
@@ -460,27 +361,6 @@ class VirtualBoard:
         if data or head:
             self._last_cr = (head + data).endswith(b"\r")
         return head + _LONE_LF.sub(b"\r\n", data)
-
-    def _user_state(self) -> None:
-        """Follow the client: POLLHUP on our master means nobody has the port open."""
-        p = select.poll()
-        p.register(self.user_fd, select.POLLIN)
-        hup = any(ev & select.POLLHUP for _, ev in p.poll(0))
-        if hup and self.connected:
-            self._drain_user()
-            log.info("client disconnected")
-            self.connected = False
-            self._out.clear()
-            try:
-                termios.tcflush(self.user_fd, termios.TCOFLUSH)   # what it did not read
-                _raw_mode(self.user_fd, isig=False)              # for the next client
-            except termios.error:
-                pass
-        elif not hup and not self.connected:
-            log.info("client connected%s", f" ({len(self._kept)} bytes kept for it)" if self._kept else "")
-            self.connected = True
-            self._out += self._kept
-            self._kept.clear()
 
     def _drain_user(self) -> None:
         while len(self._in) < IN_MAX:
@@ -567,35 +447,7 @@ class VirtualBoard:
         if ev & select.POLLIN:
             self._drain_user()
         if ev & select.POLLOUT and self._out:
-            try:
-                n = os.write(self.user_fd, bytes(self._out))
-                del self._out[:n]
-            except BlockingIOError:
-                pass
-            except OSError as e:
-                if e.errno != errno.EIO:
-                    raise
-
-    def run(self, announce: IO[str] | None = None, json_line: bool = False) -> None:
-        """open(), print the port on `announce` (flushed), serve until SIGINT/SIGTERM/SIGHUP,
-        close(). The CLI entry point."""
-        old = {s: signal.signal(s, self.stop) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-        try:
-            self.open()
-            if announce is not None:
-                if json_line:
-                    import json
-                    announce.write(json.dumps({"port": self.port, "flash": str(self.flash),
-                                               "heap": self.heap, "pid": os.getpid()}) + "\n")
-                else:
-                    announce.write(self.port + "\n")
-                announce.flush()
-            self.serve()
-        finally:
-            self.close()
-            for s, h in old.items():
-                signal.signal(s, h)
-
+            self._write_user()
 
 def _parent_death_sigterm() -> None:  # pragma: no cover - runs in the child
     if _libc is not None:

@@ -34,12 +34,12 @@ FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
 HEAP = "256K"
 SMOKE = {"test_pyserial_talks_to_the_firmware", "test_ctrl_c_reaches_the_repl_and_mpremote_works",
          "test_resets_restart_main_on_the_same_port", "test_mpremote_right_after_a_reset",
-         "test_input_sent_while_the_board_resets_reaches_the_new_firmware",
          "test_flash_a_blank_virtual_board_then_use_it", "test_default_flash_holds_the_firmware",
          "test_calibration_tasks_and_pose_persist_across_resets",
          "test_mpremote_mount_lends_the_pc_folder"}
 BOARD_TESTS = {
     test_vboard: ("test_port_is_the_first_line_at_once", "test_pyserial_talks_to_the_firmware",
+                  "test_resets_restart_main_on_the_same_port",
                   "test_heap_option_caps_the_firmware", "test_boot_messages_wait_for_the_first_client",
                   "test_bad_params_on_the_flash_say_alarm_12_to_the_first_client",
                   "test_sigkill_of_the_supervisor_kills_micropython_and_the_next_board_sweeps"),
@@ -95,33 +95,6 @@ def test_ctrl_c_reaches_the_repl_and_mpremote_works(board, tmp_path):
 
 
 @smoke
-def test_resets_restart_main_on_the_same_port(board):
-    port = board.port
-    with Term(port) as t:
-        assert boot_number(t.ask()) == 1
-        t.send(b"\x03")                       # soft reset from the REPL: Ctrl-C, Ctrl-D
-        t.expect(rb">>> ")
-        t.send(b"\x04")
-        t.expect(rb"MPY: soft reboot\r\n")
-        t.expect(rb"standin boot 2")
-        assert boot_number(t.ask()) == 2
-        t.send(b"RESET\n")                    # machine.reset() from the firmware
-        t.expect(rb"standin boot 3")
-        assert boot_number(t.ask()) == 3
-        t.send(b"\x03")                       # machine.reset() typed at the REPL
-        t.expect(rb">>> ")
-        t.send(b"import machine; machine.reset()\r")
-        t.expect(rb"standin boot 4")
-    # mpremote: its soft reset happens in the raw REPL, so main.py does not run; reset runs it
-    mpremote(port, "soft-reset")
-    assert mpremote(port, "fs", "cat", ":boots.txt").strip() == "4"
-    mpremote(port, "reset")
-    with Term(port) as t:
-        assert boot_number(t.ask()) == 5
-    assert board.proc.poll() is None and os.path.exists(port)
-
-
-@smoke
 def test_blank_board_has_an_empty_flash_and_a_repl():
     with VBoardProcess(blank=True) as vb:
         with Term(vb.port) as t:
@@ -136,18 +109,6 @@ def test_blank_board_has_an_empty_flash_and_a_repl():
         assert bits == 32 and 0.95 * cap <= total <= cap
         out = mpremote(vb.port, "exec", "try:\n b = bytearray(%d)\nexcept MemoryError:\n print('MemoryError')" % cap)
         assert "MemoryError" in out
-
-
-@smoke
-def test_input_sent_while_the_board_resets_reaches_the_new_firmware(board):
-    """A line sent in the same write as RESET (the stand-in's machine.reset()): the old
-    firmware never reads it, and its bytes are in the board's buffer, the UART or QEMU when
-    the reset comes. None is lost: the new firmware answers it (rwqemu.c carries them)."""
-    with Term(board.port) as t:
-        assert boot_number(t.ask()) == 1
-        for n in range(2, 6):
-            t.send(b"RESET\nABC\n")
-            t.expect(rb"standin boot %d\r\nok 414243\r\n" % n)
 
 
 @smoke

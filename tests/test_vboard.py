@@ -251,7 +251,7 @@ def test_resets_restart_main_on_the_same_port(board):
         t.expect(rb"standin boot 4")
     # mpremote: its soft reset happens in the raw REPL, so main.py does not run; reset runs it
     mpremote(port, "soft-reset")
-    assert (Path(board_flash(board)) / "boots.txt").read_text() == "4"
+    assert mpremote(port, "fs", "cat", ":boots.txt").strip() == "4"      # (the qemu board's too)
     mpremote(port, "reset")
     with Term(port) as t:
         assert boot_number(t.ask()) == 5

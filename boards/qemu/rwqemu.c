@@ -14,7 +14,7 @@
 //     and main.py, as a board runs main.py after each reset;
 //   - rwqemu.host_read/host_append: files on the PC (filling a flash, the plant's trace);
 //   - rwqemu.reset(), a hard reset (SYSRESETREQ: QEMU reloads the image, the flash stays;
-//     unread input is carried to the next boot);
+//     a Ctrl-C not raised yet, and what came after it, is carried to the next boot);
 //   - mp_hal_time_ns (littlefs stamps files) from the host's clock.
 #include <string.h>
 
@@ -226,6 +226,7 @@ void __wrap_mp_hal_delay_ms(mp_uint_t ms) {
         mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);   // Ctrl-C ends a sleep
         sleep_until(mp_hal_ticks_us(), 1000);
     } while (mp_hal_ticks_ms() - t0 < ms);
+    mp_handle_pending(MP_HANDLE_PENDING_CALLBACKS_AND_EXCEPTIONS);   // one in its last ms too
 }
 
 static uint64_t boot_epoch_s;
@@ -263,10 +264,13 @@ static volatile uint32_t rx_head, rx_tail;   // head: next write (IRQ), tail: ne
 static volatile bool booting = true, boot_interrupted;
 static volatile bool starting_main;        // past _boot.py and boot.py: a Ctrl-C may stop code
 
+static uint32_t kbd_at;                    // rx_head when the last Ctrl-C was scheduled
+
 // one received byte: the interrupt character goes to the VM, the rest to the buffer
 static void rx_take(int c) {
     if (c == mp_interrupt_char) {
         mp_sched_keyboard_interrupt();
+        kbd_at = rx_head;
     } else if (c == 3 && booting) {
         boot_interrupted = true;
         if (starting_main) {
@@ -285,13 +289,15 @@ static void rx_drain(void) {
     }
 }
 
-// Input across a hard reset: what the host sent that the firmware had not acted on (the
-// buffer's unread bytes, a Ctrl-C not raised yet, the byte in the UART) is carried to the
-// next boot in RAM past .bss, which neither QEMU's reset (it reloads the image's segment)
-// nor the start-up code touches. The host's later bytes wait in QEMU: the UART's receiver
-// is off from the reset until uart_init. So a tool's Ctrl-C sent while the board resets
-// (mpremote right after `mpremote reset`) reaches the new firmware, as a Pico's USB input
-// waits for it.
+// Input across a hard reset: the bytes the old firmware had taken into its buffer go with
+// it, as on a board (mpremote's own Ctrl-B after its reset command is one of them), but a
+// Ctrl-C it never raised and every byte after it, and the byte still in the UART, are the
+// sender's next words (mpremote right after `mpremote reset`: Ctrl-C, then Ctrl-A for the
+// raw REPL). They are carried to the next boot in RAM past .bss, which neither QEMU's reset
+// (it reloads the image's segment) nor the start-up code touches, and the host's later
+// bytes wait in QEMU: the receiver is off from rw_reset until uart_init. So they reach the
+// new firmware, as a Pico's USB input waits for it. Before, the interrupts stayed on until
+// QEMU reset the chip and the old firmware swallowed what came meanwhile.
 #define CARRY_MAGIC (0x52574352u)           // "RWCR"
 typedef struct {
     uint32_t magic, n;
@@ -305,10 +311,9 @@ static void carry_input(void) {
     uint32_t n = 0;
     if (MP_STATE_THREAD(mp_pending_exception) == MP_OBJ_FROM_PTR(&MP_STATE_VM(mp_kbd_exception))) {
         k->data[n++] = 3;
-    }
-    while (rx_tail != rx_head && n < RX_SIZE + 1) {
-        k->data[n++] = rx_buf[rx_tail % RX_SIZE];
-        rx_tail++;
+        for (uint32_t i = kbd_at - rx_tail <= rx_head - rx_tail ? kbd_at : rx_tail; i != rx_head; i++) {
+            k->data[n++] = rx_buf[i % RX_SIZE];
+        }
     }
     if (UART0->STATE & STATE_RXFULL) {
         k->data[n++] = UART0->DATA & 0xff;
