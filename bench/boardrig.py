@@ -16,6 +16,7 @@ import plant as _plant
 
 AXIS_PERIODS = 10          # 500 Hz axis loop in a 50 Hz control cycle (shared_params control)
 AXIS_DT = 0.002
+AXIS_US = 2000                 # what main.run hands App.fast_us at 500 Hz
 CYCLE_DT = 0.02
 
 
@@ -78,7 +79,7 @@ class BoardRig:
         for _ in range(AXIS_PERIODS):
             p.advance(AXIS_DT)
             self.t_us += 2000
-            a.fast(AXIS_DT)
+            a.fast_us(AXIS_US)
         a.step(CYCLE_DT)
 
     def cycles(self, n):

@@ -2,7 +2,7 @@
 #
 # Sent by `python -m host.bench --target qemu` to the qemu board's raw REPL (-icount: a us is
 # 125 instructions). main.boot() on the simulated arm (bench/boardrig.py); each period is ten
-# axis updates (App.fast, 500 Hz) and one control cycle (App.step, 50 Hz), as main.run calls
+# axis updates (App.fast_us, 500 Hz) and one control cycle (App.step, 50 Hz), as main.run calls
 # them, the plant advancing in between (not timed). The firmware's calls run with the
 # collector off, so a period's figure is its own work; the garbage they leave is collected
 # while the plant runs, and its share comes from the bytes (host/bench.py). Cases: jogging
@@ -62,7 +62,7 @@ def period(r, acc):
         _off()
         m0 = gc.mem_alloc()
         t0 = ticks_us()
-        a.fast(boardrig.AXIS_DT)
+        a.fast_us(boardrig.AXIS_US)
         d = diff(ticks_us(), t0)
         by += gc.mem_alloc() - m0
         gc.enable()

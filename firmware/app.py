@@ -1,6 +1,6 @@
 # app.py - the arm behind the serial line: the wiring of its rooms, the machine state, stops and alarms.
 #
-# No I/O of its own: main.py feeds it bytes (feed) and calls fast(dt) and step(dt) on time;
+# No I/O of its own: main.py feeds it bytes (feed) and calls fast_us(us) and step(dt) on time;
 # replies go through the write(line) function it is given. The rooms, each in its module:
 #   receiver.py  the receive ring and pump (bytes -> realtime bytes and lines)
 #   commands.py  the native commands, gcode.py G-code and $ commands for GRBL senders
@@ -136,10 +136,15 @@ class App:
             self.fault(e)
 
     def fast(self, dt):
-        """The l2 axis position loop: called faster than step() (500 Hz by default)."""
+        """fast_us for dt seconds."""
+        self.fast_us(round(dt * 1000000.0) or 1)
+
+    def fast_us(self, us):
+        """The l2 axis position loop, us microseconds since the last: called faster than
+        step() (500 Hz by default)."""
         if self.axis is not None:
             try:
-                self.axis.update(dt)
+                self.axis.update_us(us)
             except Exception as e:
                 self.fault(e)
 

@@ -3,7 +3,7 @@
 #   ax = from_params(board.motor, board.encoder, board.endstop, params)
 #   ax.home()                 # seek the end stop, back off, seek slowly, zero, park
 #   ax.move(15.0)             # mm; ValueError outside the soft limits (joints[1] min/max)
-#   ax.update(0.002)          # from the control loop, every dt seconds
+#   ax.update_us(2000)        # from the control loop, every 2000 us (update(dt): in s)
 #   ax.position, ax.setpoint, ax.sp_vel, ax.state, ax.fault; ax.motor.duty (65535 = full)
 # A trapezoidal setpoint generator (max_speed_mm_s, max_accel_mm_s2) feeds a PID position
 # loop with velocity feed-forward; the integrator is clamped (i_limit) and frozen while the
@@ -21,8 +21,8 @@
 #   x * gain    (x * G) >> s with G / 2^s the gain (_fixed): products stay below 2^30, a
 #               small int on a 32-bit port, for errors up to ~1 mm and speeds up to vmax
 #   braking     ramp.stop_speed's ramp in integers, in update() (a call costs ~4000 cycles)
-# The mm and mm/s attributes are refreshed only when their integer changes; at rest
-# an update allocates only dt's conversion to us.
+# The mm and mm/s attributes are refreshed only when their integer changes; at rest an
+# update allocates nothing.
 from math import ceil, floor, sqrt
 
 from compat import const
@@ -286,13 +286,17 @@ class Axis:
         self._jog = 0
 
     def update(self, dt):
-        """One control period of dt seconds: read, generate, control, check, drive."""
+        """One control period of dt seconds (update_us)."""
+        self.update_us(round(dt * 1000000.0) or 1)
+
+    def update_us(self, us):
+        """One control period of us whole microseconds (> 0): read, generate, control, check,
+        drive. main.run passes its integer tick difference: no float on the way."""
         c = self._count()
         p = c - self.c0
         held = self._still
         if held is not None and p == self._p and self.motor.duty == held:
             return                  # holding still: the same inputs would give the same duty
-        us = round(dt * 1000000.0) or 1
         dp = p - self._p
         if dp:
             self._c = c

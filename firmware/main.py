@@ -14,9 +14,11 @@ except ImportError:  # very old ports
     import uselect as select
 
 PARAMS = "shared_params.json"
-# the sections of the parameters the running firmware reads (App.params): the others (dh,
-# pin maps, calibration defaults...) are used at boot only, and a board's RAM is short
-KEEP = ("joints", "links", "gravity_m_s2", "payload_kg", "servo_models", "axis", "control")
+# the sections of the parameters the running firmware reads (App.params: planner's joint
+# limits, statics' mass model, main.run's rates): the others (dh, pin maps, calibration
+# defaults, the l2 axis's settings, which its object holds) are used at boot only, and a
+# board's RAM is short
+KEEP = ("joints", "links", "gravity_m_s2", "payload_kg", "servo_models", "control")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms
@@ -136,7 +138,7 @@ def run(a, b, rate_hz=50, axis_rate_hz=500, watchdog_ms=0):
                 # the real time since the last axis update (a slow cycle may have delayed it)
                 dt = ticks_diff(now, t_last)
                 t_last = now
-                a.fast(min(dt, 10 * fast) / 1e6)
+                a.fast_us(min(dt, 10 * fast))
                 t_fast += fast
                 if ticks_diff(now, t_fast) > 10 * fast:   # fell behind: do not try to catch up
                     t_fast = now + fast

@@ -13,16 +13,15 @@ DEG = gcode.DEG
 def settings(parser, app):
     """The GRBL settings that mean something on this arm ($$), from the parameters:
     [(number, text)]."""
-    p = app.params
-    ax = p.get("axis", {})
+    ax = app.axis           # its homing settings (shared_params.json "axis"), if it has one
     arm = app.arm
     reach = planner.reach(arm)
     out = [(10, "1"), (11, "%.3f" % app.junction_mm), (13, "0"), (20, "1"), (21, "0"),
-           (22, "1" if app.axis is not None else "0"),
-           (23, "1" if ax.get("home_dir", -1) < 0 else "0"),
-           (24, "%.3f" % (ax.get("home_slow_mm_s", 2.0) * 60.0)),
-           (25, "%.3f" % (ax.get("home_speed_mm_s", 8.0) * 60.0)),
-           (27, "%.3f" % ax.get("home_backoff_mm", 1.0)), (32, "0")]
+           (22, "1" if ax is not None else "0"),
+           (23, "1" if ax is None or ax.hdir < 0 else "0"),
+           (24, "%.3f" % ((ax.hslow if ax else 2.0) * 60.0)),
+           (25, "%.3f" % ((ax.hfast if ax else 8.0) * 60.0)),
+           (27, "%.3f" % (ax.hback if ax else 1.0)), (32, "0")]
     rates = (gcode.MAX_FEED_MM_MIN,) * 3 + (gcode.MAX_FEED_DEG_MIN,) * 3   # X Y Z mm/min, A B C deg/min
     travel = (2 * reach, 2 * reach, 2 * (arm.L3 + arm.L4), 360.0, 180.0, 360.0)
     for i in range(6):

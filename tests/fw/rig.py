@@ -148,7 +148,7 @@ class Rig:
         loop, and every 20 ms the control cycle."""
         ms = self.axis_ms
         self.plant.advance(ms / 1000.0)
-        self.app.fast(ms / 1000.0)
+        self.app.fast_us(ms * 1000)
         self.t_ms += ms
         if self.t_ms % 20 == 0:
             self.app.step(0.02)

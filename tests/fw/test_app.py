@@ -465,7 +465,7 @@ def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
 
 def test_an_exception_in_the_axis_loop_holds_the_arm_too():
     r = _at_30("fault_axis")
-    r.app.axis.update = _boom
+    r.app.axis.update_us = _boom
     r.run(0.1)
     assert r.app.state == "Alarm" and r.app.alarm == 14
     assert r.take().count("ALARM:14") == 1

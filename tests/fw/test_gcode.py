@@ -1,5 +1,5 @@
 # test_gcode.py - GRBL 1.1 senders: $ commands, $J= jogs, G-code blocks (both interpreters).
-from fwtest import close
+from fwtest import close, params
 from rig import Rig, ready
 
 
@@ -18,6 +18,10 @@ def test_sender_start_up_sequence():
         assert float(settings[n]) > 0, n
     assert settings["11"] == "0.010" and settings["120"] == "200.000", settings
     assert abs(float(settings["123"]) - 200.0 / 50.0 * 180.0 / 3.141592653589793) < 1e-3
+    ax = params()["axis"]                 # homing: the l2 axis's own settings
+    assert settings["23"] == ("1" if ax["home_dir"] < 0 else "0")
+    assert float(settings["24"]) == ax["home_slow_mm_s"] * 60 and float(settings["25"]) == ax["home_speed_mm_s"] * 60
+    assert float(settings["27"]) == ax["home_backoff_mm"]
     assert r.cmd("$G") == ["[GC:G0 G54 G17 G21 G90 G94 M5 M9 T0 F0 S0]", "ok"]
     out = r.cmd("$#")
     assert out[0].startswith("[G54:") and out[-1] == "ok" and any(s.startswith("[TLO:") for s in out)
