@@ -214,7 +214,12 @@ def branches(arm, R, p, q_near, limits, tol_mm, tol_rot):
                         # near the wrist singularity (sin q5 small but above the band) q4
                         # and q6 each carry the input's rounding / sin q5; only q4 + q6
                         # (q6 - q4 at 180 deg) is well determined. Re-split it inside the
-                        # limits when that turns the tool by <= split_tol (2 sin q5 dq4)
+                        # limits when that turns the tool by <= split_tol (2 sin q5 dq4);
+                        # q4 moves at least as far as the joint furthest outside (x)
+                        x = elo[3] - t4 if t4 < elo[3] else t4 - ehi[3]
+                        y = elo[5] - t6 if t6 < elo[5] else t6 - ehi[5]
+                        if 2.0 * s5 * (x if x > y else y) > split_tol:
+                            continue
                         sgn = -1.0 if w33 > 0 else 1.0
                         n4 = _split(arm, _wrap(t6 - sgn * t4), sgn, t4)
                         if 2.0 * s5 * abs(n4 - t4) > split_tol:
