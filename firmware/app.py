@@ -107,10 +107,11 @@ class App:
         self.q_cmd = pose.restore(self)
         self.q_plan = self.q_cmd
 
-    @property
     def statics(self):
         """The static torque model (statics.Statics), made on first use: a session without a
-        payload or a TORQUE query never needs it."""
+        payload or a TORQUE query never needs it. (A method, not a property: a property on a
+        class sends every attribute store on its instances through a class lookup first,
+        which made each App store ~2000 instructions dearer on the qemu board.)"""
         st = self._statics
         if st is None:
             import statics

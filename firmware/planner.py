@@ -80,7 +80,7 @@ class Planner:
             except ValueError as e:
                 raise proto.ProtocolError(proto.E_JOINT_LIMIT, str(e))
         if app.payload_kg > 0.0:
-            st = app.statics
+            st = app.statics()
             m = st.margins(st.torques(q, app.payload_kg))
             for i in range(6):
                 if m[i] is not None and m[i] < 0.0:

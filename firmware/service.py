@@ -55,11 +55,11 @@ def cmd_torque(app, args):
     wrench = None
     if f:
         wrench = tuple(f) + (0.0,) * (6 - len(f))
-    tau = app.statics.torques(q, app.payload_kg, wrench)
+    tau = app.statics().torques(q, app.payload_kg, wrench)
     import statics
     app.write("[TORQUE:%s]" % proto.fmt3(statics.to_kgfcm(tau)))
     app.write("[TORQUE_NM:%s]" % proto.fmt3(tau))
-    m = app.statics.margins(tau)
+    m = app.statics().margins(tau)
     app.write("[MARGIN:%s]" % ",".join("-" if v is None else ("%.3f" % v) for v in m))
 
 

@@ -55,7 +55,7 @@ def report(app):
     if ax is not None:
         parts.append("Ax:%.3f" % (ax.position - ax.setpoint))
     if app.payload_kg > 0.0:
-        m = app.statics.margins(app.statics.torques(q, app.payload_kg))
+        m = app.statics().margins(app.statics().torques(q, app.payload_kg))
         parts.append("Tq:%.2f" % min(v for v in m if v is not None))
     if app.state == proto.ALARM:
         parts.append("A:%d" % app.alarm)
