@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import ctypes
 import errno
+import functools
 import logging
 import os
 import re
@@ -30,6 +31,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import termios
 import time
 from pathlib import Path
@@ -128,9 +130,58 @@ def check_params(path: Path, chip: str) -> None:
         raise VBoardError(f"bad parameters: {e}") from None
 
 
+# main.py and boot.py stay sources on a board's flash (`host flash` leaves them so)
+SOURCES = ("main.py", "boot.py")
+MPY_CACHE = ROOT / "build" / "vboard-mpy"
+
+
+@functools.lru_cache(maxsize=4)
+def _mpy_cross_version(mpy_cross: str) -> str:
+    r = subprocess.run([mpy_cross, "--version"], capture_output=True, text=True, timeout=30)
+    return r.stdout.strip()
+
+
+def firmware_mpy(firmware: Path = FIRMWARE) -> Path:
+    """A folder of the firmware's modules (but SOURCES) as `python -m host flash` compiles
+    them: mpy-cross -O3, the venv's. Made once per content of firmware/*.py (and mpy-cross)
+    under build/vboard-mpy/, one maker at a time."""
+    import fcntl
+    import hashlib
+    from host import flash as _flash
+    mpy_cross = _flash.tool("mpy-cross")
+    modules = [p for p in sorted(Path(firmware).glob("*.py")) if p.name not in SOURCES]
+    h = hashlib.sha256(_mpy_cross_version(mpy_cross).encode())
+    for p in modules:
+        h.update(p.name.encode() + b"\0" + p.read_bytes())
+    MPY_CACHE.mkdir(parents=True, exist_ok=True)
+    out = MPY_CACHE / h.hexdigest()[:16]
+    with open(MPY_CACHE / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not out.is_dir():
+            tmp = Path(tempfile.mkdtemp(prefix="part-", dir=MPY_CACHE))
+            try:
+                _flash.compile_modules(modules, tmp, mpy_cross, None, ())
+            except _flash.FlashError as e:
+                shutil.rmtree(tmp, ignore_errors=True)
+                raise VBoardError(f"cannot compile the firmware: {e}") from None
+            for old in MPY_CACHE.iterdir():
+                if old.is_dir() and old != tmp:
+                    shutil.rmtree(old, ignore_errors=True)      # an older firmware's
+            os.replace(tmp, out)
+    return out
+
+
 def fill_flash(flash: Path, firmware: Path = FIRMWARE, params: Path = PARAMS) -> None:
+    """An empty flash as `python -m host flash` leaves a board: the modules as .mpy files,
+    main.py (and boot.py) as sources, shared_params.json. (As .py files, their compiling at
+    boot fragmented the 224 KB heap: a MemoryError at boot in 1 of 3 starts with the arm's
+    trace on, at heaps 208 and 216 KB but not 200.)"""
+    mpy = firmware_mpy(firmware)
+    for src in sorted(mpy.glob("*.mpy")):
+        shutil.copyfile(src, flash / src.name)
     for src, name in firmware_files(firmware, params):
-        shutil.copyfile(src, flash / name)
+        if name in SOURCES or name == "shared_params.json":
+            shutil.copyfile(src, flash / name)
 
 
 def _child_setup() -> None:  # pragma: no cover - runs in the child between fork and exec

@@ -335,8 +335,8 @@ def test_default_flash_holds_the_firmware():
             t.send(b"\x03")
             t.expect(rb">>> ")
         names = mpremote(vb.port, "fs", "ls").split()
-    for f in ROOT.joinpath("firmware").glob("*.py"):
-        assert f.name in names
+    for f in ROOT.joinpath("firmware").glob("*.py"):     # as `flash` leaves a board: .mpy
+        assert (f.name if f.name in ("main.py", "boot.py") else f.stem + ".mpy") in names
     assert "shared_params.json" in names
 
 
@@ -371,7 +371,7 @@ def test_stop_leaves_no_process_and_no_temp_folder(sig):
     vb = VBoardProcess(extra=["--json"])
     info = json.loads(vb.port)
     port, flash = info["port"], Path(info["flash"])
-    assert flash.is_dir() and (flash / "params.py").exists()
+    assert flash.is_dir() and (flash / "params.mpy").exists() and (flash / "main.py").exists()
     end = time.monotonic() + 5
     while not _children(vb.pid) and time.monotonic() < end:
         time.sleep(0.05)
