@@ -84,19 +84,19 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 110 KB after boot as .mpy (measured "
+@pytest.mark.xfail(strict=True, reason="the firmware holds 109 KB after boot as .mpy (measured "
                                        "2026-12-16): the modules a boot loads ~94 KB, "
                                        "main.boot()'s objects 14.6 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="112 KB while jogging as .mpy (measured 2026-12-16)")
+@pytest.mark.xfail(strict=True, reason="111 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="127 KB with 16 G-code blocks queued as .mpy (measured "
+@pytest.mark.xfail(strict=True, reason="126 KB with 16 G-code blocks queued as .mpy (measured "
                                        "2026-12-16): 1.07 KB a block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
