@@ -19,9 +19,9 @@ import gc
 import sys
 
 ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "igm", "ramp", "motion", "protocol",
-         "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "homing",
-         "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
-         "axis", "board", "gcode", "settings", "main")   # every firmware module, each after those it imports
+         "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "axis",
+         "homing", "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
+         "board", "gcode", "settings", "main")   # every firmware module, each after those it imports
 
 
 def live():
