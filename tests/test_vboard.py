@@ -258,12 +258,19 @@ def test_resets_restart_main_on_the_same_port(board):
     assert board.proc.poll() is None and os.path.exists(port)
 
 
+def _wrote_boots(flash: Path) -> bool:
+    """The stand-in wrote boots.txt: a file in the flash folder (the unix board), or a name in
+    its littlefs image (the qemu board's flash.img)."""
+    img = flash / "flash.img"
+    return (flash / "boots.txt").exists() or (img.exists() and b"boots.txt" in img.read_bytes())
+
+
 def test_boot_messages_wait_for_the_first_client(tmp_path):
     """A board keeps what it says at boot until somebody reads it (it was dropped)."""
     flash = standin_flash(tmp_path / "flash")
     with VBoardProcess(flash=flash) as vb:
         end = time.monotonic() + 20
-        while not (flash / "boots.txt").exists():      # written just before its boot line
+        while not _wrote_boots(flash):                 # written just before its boot line
             assert time.monotonic() < end, "the stand-in never booted"
             time.sleep(0.05)
         time.sleep(0.5)
