@@ -49,6 +49,18 @@ def _off():
     gc.disable()
 
 
+def _call(fn, arg):
+    # one firmware call with the collector off: (us it took, bytes it allocated)
+    _off()
+    m0 = gc.mem_alloc()
+    t0 = ticks_us()
+    fn(arg)
+    d = diff(ticks_us(), t0)
+    by = gc.mem_alloc() - m0
+    gc.enable()
+    return d, by
+
+
 def period(r, acc):
     # one period: the plant and ten axis updates, then the control cycle
     a = r.app
@@ -59,23 +71,13 @@ def period(r, acc):
     for _ in range(boardrig.AXIS_PERIODS):
         p.advance(boardrig.AXIS_DT)
         r.t_us += 2000
-        _off()
-        m0 = gc.mem_alloc()
-        t0 = ticks_us()
-        a.fast_us(boardrig.AXIS_US)
-        d = diff(ticks_us(), t0)
-        by += gc.mem_alloc() - m0
-        gc.enable()
+        d, b = _call(a.fast_us, boardrig.AXIS_US)
+        by += b
         fast_us += d
     planned = a.job is not None
     s1 = SIM[0]
-    _off()
-    m0 = gc.mem_alloc()
-    t0 = ticks_us()
-    a.step(boardrig.CYCLE_DT)
-    step_us = diff(ticks_us(), t0)
-    by += gc.mem_alloc() - m0
-    gc.enable()
+    step_us, b = _call(a.step, boardrig.CYCLE_DT)
+    by += b
     acc.append((step_us + fast_us, step_us, fast_us, by, planned, SIM[0] - s1, s1 - s0))
 
 

@@ -1,6 +1,6 @@
 # test_app.py - the firmware application on the simulated board (both interpreters).
 from fwtest import close
-from rig import Rig
+from rig import Rig, ready
 
 
 def test_boot_banner_and_status_shape():
@@ -400,16 +400,8 @@ def test_pulse_calibration_aid():
     r.close()
 
 
-def _at_30(name):
-    r = Rig(name)
-    r.cmd("MOVEJ 0 0 0 0 30 0")
-    r.wait_idle(10)
-    r.take()
-    return r
-
-
 def test_a_jog_beyond_the_travel_is_refused_as_a_grbl_jog_is():
-    r = _at_30("jog_travel")
+    r = ready("jog_travel")
     q = r.app.q_cmd
     # huge but finite in single precision too (3e38 < 3.4e38; 1e300 is inf there, refused
     # as a bad number: error:2)
@@ -431,7 +423,7 @@ def _boom(*args):
 
 
 def test_an_exception_in_a_cycle_holds_the_arm_and_raises_an_alarm():
-    r = _at_30("fault_cycle")
+    r = ready("fault_cycle")
     assert r.cmd("MOVEJ 80 0 0 0 30 0") == ["ok"]
     r.cycles(3)
     r.app.motion.next = _boom                     # a bug in the playing motion
@@ -453,7 +445,7 @@ def test_an_exception_in_a_cycle_holds_the_arm_and_raises_an_alarm():
 
 
 def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
-    r = _at_30("fault_cmd")
+    r = ready("fault_cmd")
     r.app.arm.fk = _boom
     out = r.cmd("FK 0 0 0 0 0 0")
     assert out[0].startswith("error:211 internal error: ZeroDivisionError"), out
@@ -464,7 +456,7 @@ def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
 
 
 def test_an_exception_in_the_axis_loop_holds_the_arm_too():
-    r = _at_30("fault_axis")
+    r = ready("fault_axis")
     r.app.axis.update_us = _boom
     r.run(0.1)
     assert r.app.state == "Alarm" and r.app.alarm == 14
@@ -477,7 +469,7 @@ def _interrupt(*args):
 
 
 def test_keyboard_interrupt_goes_through_the_loop():
-    r = _at_30("fault_kbd")
+    r = ready("fault_kbd")
     r.cmd("MOVEJ 40 0 0 0 30 0")
     r.cycles(2)
     r.app.motion.next = _interrupt
@@ -598,7 +590,7 @@ def test_line_planning_keeps_to_its_time_budget_per_cycle():
 
 
 def test_soft_reset_drops_the_partial_line():
-    r = _at_30("reset_partial")
+    r = ready("reset_partial")
     q = r.app.q_cmd
     r.send(b"MOVEJ 40 0 0 0 30 0")                # no end of line yet
     r.send(b"\x18")
@@ -630,7 +622,7 @@ def _reset_during(name, line, cycles):
     """GRBL raises ALARM:3 for a reset in motion (its steppers may have lost steps); here
     the servos hold what they are sent and the l2 encoder keeps counting: the arm stops
     where it is, says so, and stays Idle (docs/protocol.md, "Realtime bytes")."""
-    r = _at_30(name)
+    r = ready(name)
     assert r.cmd(line)[-1] == "ok", line
     r.cycles(cycles)
     assert r.app.state in ("Run", "Jog"), (line, r.app.status())
@@ -663,7 +655,7 @@ def test_a_soft_reset_during_a_joint_move_stops_there_without_an_alarm():
 
 
 def test_a_soft_reset_when_idle_says_nothing_of_motion():
-    r = _at_30("reset_idle")
+    r = ready("reset_idle")
     r.take()
     r.send(b"\x18")
     out = r.take()
