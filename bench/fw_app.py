@@ -4,7 +4,7 @@
 # The firmware runs on the simulated board (sim/machine.py) with no plant advancing, so the
 # time is the firmware's own: App.step(0.02) (continuous jog step with its singularity and
 # limit checks, five servo updates; or the next point of a straight line) plus one
-# App.fast_us(1000) (the l2 position loop, in whole µs as main.run calls it).
+# App.axis_update(1000) (the l2 position loop, in whole µs, as main.run calls it).
 import gc
 
 import app as _app
@@ -51,14 +51,14 @@ for k in range(1200):
         gc.disable()
         m0 = gc.mem_alloc()
         a.step(0.02)
-        a.fast_us(1000)
+        a.axis_update(1000)
         allocs.append(gc.mem_alloc() - m0)
         gc.enable()
     else:
         benchkit.gc_off()
         t0 = now()
         a.step(0.02)
-        a.fast_us(1000)
+        a.axis_update(1000)
         times.append(diff(t0, now()) / 1000.0)
         benchkit.gc_on()
     t[0] += 20
@@ -70,14 +70,14 @@ for _ in range(10):        # 10 groups of 20 updates (a board's heap holds 20 up
     benchkit.gc_off()
     t0 = now()
     for _ in range(20):
-        a.fast_us(1000)
+        a.axis_update(1000)
     times.append(diff(t0, now()) / 1000.0 / 20)
     benchkit.gc_on()
     if benchkit.MICROPYTHON:
         gc.collect()
         gc.disable()
         m0 = gc.mem_alloc()
-        a.fast_us(1000)
+        a.axis_update(1000)
         allocs.append(gc.mem_alloc() - m0)
         gc.enable()
 benchkit.report("axis_loop", times, allocs)
@@ -96,7 +96,7 @@ for k in range(6):
     n = 0
     while a.state != "Run" and n < 400:     # planned a few points a cycle, then it plays
         a.step(0.02)
-        a.fast_us(1000)
+        a.axis_update(1000)
         t[0] += 20
         n += 1
     while a.state == "Run" and len(times) + len(allocs) < 600:
@@ -105,14 +105,14 @@ for k in range(6):
             gc.disable()
             m0 = gc.mem_alloc()
             a.step(0.02)
-            a.fast_us(1000)
+            a.axis_update(1000)
             allocs.append(gc.mem_alloc() - m0)
             gc.enable()
         else:
             benchkit.gc_off()
             t0 = now()
             a.step(0.02)
-            a.fast_us(1000)
+            a.axis_update(1000)
             times.append(diff(t0, now()) / 1000.0)
             benchkit.gc_on()
         t[0] += 20

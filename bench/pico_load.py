@@ -5,7 +5,7 @@
 # with its sleep and App.step wrapped. busy = the period minus the sleep main.run asked for
 # (an oversleep counts as busy) and minus the wrapper's own time: the control cycle, ten axis
 # updates, the serial poll, the commands fed and any garbage collection they triggered. Commands are fed between cycles, as if from the serial
-# line. App.fast_us is timed only in every 4th period (TIMED), whose busy is not counted, so the
+# line. App.axis_update is timed only in every 4th period (TIMED), whose busy is not counted, so the
 # timing of 500 calls a second does not load the periods that are.
 # Prints per case
 #   LOAD case periods busy_mean busy_max step_med_us fast_med_us step_mean_us fast_mean_us
@@ -54,7 +54,7 @@ def case(name, setup, renew, state, periods, a, b):
     """Run main.run until `periods` cycles in `state` were counted; print the LOAD line."""
     acc = Acc(setup)
     step0 = a.step
-    fast0 = a.fast_us
+    fast0 = a.axis_update
     sleep0 = main.sleep_us
 
     def sleep(us):
@@ -91,7 +91,7 @@ def case(name, setup, renew, state, periods, a, b):
         acc.t = now
         acc.slept = 0
         acc.timed = timed
-        a.fast_us = fast if timed and measuring else fast0
+        a.axis_update = fast if timed and measuring else fast0
         if timed and measuring:
             acc.timed_n += 1
         planned = a.job is not None
@@ -122,7 +122,7 @@ def case(name, setup, renew, state, periods, a, b):
         pass
     finally:
         a.step = step0
-        a.fast_us = fast0
+        a.axis_update = fast0
         main.sleep_us = sleep0
     period = 1000000 // a.params.get("control", {}).get("rate_hz", 50)
     busy = [r[0] for r in acc.busy]

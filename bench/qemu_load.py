@@ -2,7 +2,7 @@
 #
 # Sent by `python -m host.bench --target qemu` to the qemu board's raw REPL (-icount: a us is
 # 125 instructions). main.boot() on the simulated arm (bench/boardrig.py); each period is ten
-# axis updates (App.fast_us, 500 Hz) and one control cycle (App.step, 50 Hz), as main.run calls
+# axis updates (App.axis_update, 500 Hz) and one control cycle (App.step, 50 Hz), as main.run calls
 # them, the plant advancing in between (not timed). The firmware's calls run with the
 # collector off, so a period's figure is its own work; the garbage they leave is collected
 # while the plant runs, and its share comes from the bytes (host/bench.py). Cases: jogging
@@ -71,7 +71,7 @@ def period(r, acc):
     for _ in range(boardrig.AXIS_PERIODS):
         p.advance(boardrig.AXIS_DT)
         r.t_us += 2000
-        d, b = _call(a.fast_us, boardrig.AXIS_US)
+        d, b = _call(a.axis_update, boardrig.AXIS_US)
         by += b
         fast_us += d
     planned = a.job is not None

@@ -1,6 +1,6 @@
 # app.py - the arm behind the serial line: the wiring of its rooms, the machine state, stops and alarms.
 #
-# No I/O of its own: main.py feeds it bytes (feed) and calls fast_us(us) and step(dt) on time;
+# No I/O of its own: main.py feeds it bytes (feed) and calls axis_update(us) and step(dt) on time;
 # replies go through the write(line) function it is given. The rooms, each in its module:
 #   receiver.py  the receive ring and pump (bytes -> realtime bytes and lines)
 #   commands.py  the native commands, gcode.py G-code and $ commands for GRBL senders
@@ -57,6 +57,9 @@ class App:
         # (joint index, servo) of the joints that have one, in joint order
         self.joint_servos = tuple((i, servos[arm.names[i]]) for i in range(6) if arm.names[i] in servos)
         self.axis = axis
+        # what main.run calls every l2 period: the axis's own update, no layer between (a
+        # method of App in the way costs ~1.8 k instructions an update on an RP2040)
+        self.axis_update = axis.update_us if axis is not None else None
         self.write = write
         self.now_ms = now_ms
         self.estop = estop
@@ -141,11 +144,13 @@ class App:
         self.fast_us(round(dt * 1000000.0) or 1)
 
     def fast_us(self, us):
-        """The l2 axis position loop, us microseconds since the last: called faster than
-        step() (500 Hz by default)."""
-        if self.axis is not None:
+        """The l2 axis position loop, us microseconds since the last (500 Hz by default),
+        as main.run runs it: axis_update, and fault() on an exception. For tests and tools;
+        main.run calls axis_update itself."""
+        upd = self.axis_update
+        if upd is not None:
             try:
-                self.axis.update_us(us)
+                upd(us)
             except Exception as e:
                 self.fault(e)
 

@@ -138,7 +138,12 @@ def run(a, b, rate_hz=50, axis_rate_hz=500, watchdog_ms=0):
                 # the real time since the last axis update (a slow cycle may have delayed it)
                 dt = ticks_diff(now, t_last)
                 t_last = now
-                a.fast_us(min(dt, 10 * fast))
+                upd = a.axis_update       # (read each period: a bench may swap it)
+                if upd is not None:
+                    try:
+                        upd(min(dt, 10 * fast))
+                    except Exception as e:    # a bug: hold the arm, alarm, go on answering
+                        a.fault(e)
                 t_fast += fast
                 if ticks_diff(now, t_fast) > 10 * fast:   # fell behind: do not try to catch up
                     t_fast = now + fast

@@ -32,11 +32,12 @@ DOC = ROOT / "docs" / "performance.md"
 BEGIN, END = "<!-- bench:begin -->", "<!-- bench:end -->"
 BOARD_BEGIN, BOARD_END = "<!-- bench-board:begin -->", "<!-- bench-board:end -->"
 LOAD_TARGET = 0.35           # of a 125 MHz core at one instruction per cycle (issue 10)
-# A real RP2040 runs this interpreter at about 1.55 cycles per instruction: the same float loop
+# A real RP2040 runs this interpreter at about 1.69 cycles per instruction: the same float loop
 # took 37.9 M instructions and 58.6 M cycles on MicroPython's rp2 port in an RP2040 emulator
-# without flash cache misses (issue 10), against 36.7 M instructions here. Its loads, stores
-# and taken branches take 2 cycles on the M0+; flash XIP misses come on top.
-PICO_CPI = 1.55
+# without flash cache misses (issue 10), against 34.6 M instructions here (the build's bytecode
+# dispatch by computed goto, as the rp2 port's; 36.7 M before). Its loads, stores and taken
+# branches take 2 cycles on the M0+; flash XIP misses come on top.
+PICO_CPI = 1.69
 
 
 def interpreters() -> dict[str, list[str]]:

@@ -56,11 +56,20 @@ $(MPY_CROSS): $(MPY_SRC)/.unpacked
 QEMU_MAKE = $(MAKE) -C $(MPY_SRC)/ports/qemu -j$(JOBS) BOARD=RWQEMU BOARD_DIR=$(abspath boards/qemu) \
 	MPY_LIB_DIR=$(abspath $(dir $(NOLIB))) MICROPY_MPYCROSS=$(abspath $(MPY_CROSS)) CSUPEROPT=-O2
 
+# MicroPython's make does not rebuild objects when the board's flags change: a build whose
+# mpconfigboard.mk differs from the one it was made with starts from scratch
+define flags_fresh
+	@if ! cmp -s boards/qemu/mpconfigboard.mk $(1)/.mpconfigboard.mk; then \
+		rm -rf $(1); mkdir -p $(1); cp boards/qemu/mpconfigboard.mk $(1)/.mpconfigboard.mk; fi
+endef
+
 $(QEMU_ELF): $(MPY_CROSS) $(NOLIB) $(QEMU_INPUTS) | toolchain-qemu
+	$(call flags_fresh,build/qemu)
 	$(call quiet,qemu,$(QEMU_MAKE) BUILD=$(abspath build/qemu) FROZEN_MANIFEST=$(abspath boards/qemu/manifest.py))
 	@touch $@
 
 $(QEMU_FROZEN_ELF): $(MPY_CROSS) $(NOLIB) $(QEMU_INPUTS) boards/manifest.py $(wildcard firmware/*.py) | toolchain-qemu
+	$(call flags_fresh,build/qemu-frozen)
 	$(call quiet,qemu-frozen,$(QEMU_MAKE) BUILD=$(abspath build/qemu-frozen) FROZEN_MANIFEST=$(abspath boards/qemu/manifest_frozen.py))
 	@touch $@
 

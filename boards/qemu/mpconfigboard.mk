@@ -18,7 +18,9 @@ CFLAGS += -DRW_HEAP_DEFAULT=$(RW_HEAP_DEFAULT)
 LDSCRIPT = mcu/arm/mps2.ld
 
 # as MicroPython's rp2 port builds a Pico's firmware: -Os, the VM, map and mpz at -O2 (the
-# Makefile passes CSUPEROPT=-O2 for vm.c and gc.c)
+# Makefile passes CSUPEROPT=-O2 for vm.c and gc.c), the VM's computed-goto dispatch (rp2's
+# mpconfigport.h; the qemu port leaves it off)
+CFLAGS += -DMICROPY_OPT_COMPUTED_GOTO=1
 $(BUILD)/py/map.o $(BUILD)/py/mpz.o: CFLAGS += -O2
 
 SRC_BOARD_O = shared/runtime/gchelper_native.o shared/runtime/gchelper_thumb1.o

@@ -1,4 +1,5 @@
 # test_app.py - the firmware application on the simulated board (both interpreters).
+import main
 from fwtest import close
 from rig import Rig, ready
 
@@ -457,9 +458,60 @@ def test_an_exception_in_a_command_answers_61_then_the_arm_holds_in_an_alarm():
 
 def test_an_exception_in_the_axis_loop_holds_the_arm_too():
     r = ready("fault_axis")
-    r.app.axis.update_us = _boom
+    r.app.axis_update = _boom
     r.run(0.1)
     assert r.app.state == "Alarm" and r.app.alarm == 14
+    assert r.take().count("ALARM:14") == 1
+    r.close()
+
+
+class _NoInput:
+    """main.run's select module with nothing ever waiting on the serial line."""
+    POLLIN = 1
+
+    class poll:
+        def register(self, stream, mask):
+            pass
+
+        def poll(self, timeout):
+            return []
+
+
+def test_main_run_calls_the_axis_update_itself_and_holds_the_arm_when_it_raises():
+    """main.run calls App.axis_update with no App method between (the l2 loop's cost on a
+    board): an exception from it is a fault there too, ALARM:14 once, and the loop runs on
+    (the control cycles go on) until Ctrl-C, which goes through."""
+    r = ready("fault_run")
+    calls = []
+
+    def update(us):
+        calls.append(us)
+        _boom()
+
+    r.app.axis_update = update
+    cycles = [0]
+    step0 = r.app.step
+
+    def step(dt):
+        cycles[0] += 1
+        if cycles[0] > 4:
+            raise KeyboardInterrupt
+        step0(dt)
+
+    r.app.step = step
+    select0 = main.select
+    main.select = _NoInput
+    try:
+        main.run(r.app, r.board, 50, 500)
+    except KeyboardInterrupt:
+        pass
+    else:
+        raise AssertionError("main.run returned")
+    finally:
+        main.select = select0
+        r.app.step = step0
+    assert len(calls) >= 20 and all(0 < us <= 20000 for us in calls), calls
+    assert r.app.state == "Alarm" and r.app.alarm == 14, r.app.status()
     assert r.take().count("ALARM:14") == 1
     r.close()
 
