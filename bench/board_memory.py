@@ -12,7 +12,7 @@
 #   boot            main.boot(): the modules it imports, parameters, board, servos, axis, App,
 #                   G-code parser (what the boot imports and forgets, params.py, is not held)
 #   part:<name>     (breakdown=True, instead of boot) the same objects made one by one; kept:
-#                   the parameters trimmed to the sections the App keeps (main.KEEP)
+#                   the parameters let go (the App keeps the JSON text of app.KEEP)
 #   idle, jog, queued16   after a move; the most during a continuous jog; 16 G-code blocks queued
 # and 'MODS <step> <names>' after boot and each state: the firmware modules loaded then.
 import gc
@@ -78,10 +78,8 @@ def measure(chip="rp2", breakdown=False, preload=False):
         mark("part:app")
         a.gcode = _gcode.Parser(a)
         mark("part:gcode")
-        import main as _main
-        a.params = {k: p[k] for k in _main.KEEP if k in p}
         p = None
-        mark("part:kept")        # what main.boot keeps of the parameters (less than all)
+        mark("part:kept")        # the parameters let go: the App keeps app.KEEP's JSON text
         del a, ax, servos, cal, b
     else:
         rig.boot()

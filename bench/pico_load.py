@@ -116,7 +116,7 @@ def case(name, setup, renew, state, periods, a, b):
     a.step = step
     main.sleep_us = sleep
     try:
-        c = a.params.get("control", {})
+        c = a.params().get("control", {})
         main.run(a, b, c.get("rate_hz", 50), c.get("axis_rate_hz", 500), 0)
     except Done:
         pass
@@ -124,7 +124,7 @@ def case(name, setup, renew, state, periods, a, b):
         a.step = step0
         a.axis_update = fast0
         main.sleep_us = sleep0
-    period = 1000000 // a.params.get("control", {}).get("rate_hz", 50)
+    period = 1000000 // a.params().get("control", {}).get("rate_hz", 50)
     busy = [r[0] for r in acc.busy]
     n = len(busy)
     worst = max(acc.busy) if acc.busy else (0, 0, False, False)

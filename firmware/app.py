@@ -10,6 +10,8 @@
 # App holds the state they share (docs/protocol.md): the state (Idle, Run, Jog, Hold,
 # Alarm, Home), q_cmd (the commanded joints, rad and mm), q_plan (where the queue ends),
 # the queue, the playing motion, the line being checked (job), the settings.
+import json
+
 import commands
 import executor as _executor
 import jog as _jog
@@ -23,6 +25,10 @@ import tasks as _tasks
 from planner import QUEUE_MAX
 
 DEG = kinematics.DEG
+# the sections of the parameters the running firmware reads after boot (statics' mass model
+# on first use, main.run's rates); the others (dh, pin maps, calibration defaults, the l2
+# axis's settings, which its object holds) are used at boot only
+KEEP = ("joints", "links", "gravity_m_s2", "payload_kg", "servo_models", "control")
 
 
 def _is_gcode(s):
@@ -49,7 +55,9 @@ class App:
 
     def __init__(self, params, servos, axis, write, now_ms, estop=None, fs=None, cal_problem=None,
                  clock_us=None):
-        self.params = params
+        # KEEP, kept as its JSON text: 1.5 KB on a board's heap where the objects took 3.5
+        # (a float is a 16-byte object there, its text 4-8 bytes); params() parses it
+        self._kept = json.dumps({k: params[k] for k in KEEP if k in params})
         self.arm = arm = kinematics.Arm(params)
         self._statics = None                # see statics
         self.jogger = _jog.Jog(arm)
@@ -100,7 +108,7 @@ class App:
         self.gcode = None                   # gcode.Parser, attached by main.py when present
         # rooms
         self.receiver = _receiver.Receiver(self)
-        self.planner = _planner.Planner(self)
+        self.planner = _planner.Planner(self, params)
         self.executor = _executor.Executor(self)
         problem = self.tasks.load()
         if problem:
@@ -110,6 +118,10 @@ class App:
         self.q_cmd = pose.restore(self)
         self.q_plan = self.q_cmd
 
+    def params(self):
+        """The sections of the parameters the running firmware reads (KEEP), as a new dict."""
+        return json.loads(self._kept)
+
     def statics(self):
         """The static torque model (statics.Statics), made on first use: a session without a
         payload or a TORQUE query never needs it. (A method, not a property: a property on a
@@ -118,7 +130,7 @@ class App:
         st = self._statics
         if st is None:
             import statics
-            st = self._statics = statics.Statics(self.arm, self.params)
+            st = self._statics = statics.Statics(self.arm, self.params())
         return st
 
     def banner(self):

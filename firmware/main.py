@@ -14,11 +14,6 @@ except ImportError:  # very old ports
     import uselect as select
 
 PARAMS = "shared_params.json"
-# the sections of the parameters the running firmware reads (App.params: planner's joint
-# limits, statics' mass model, main.run's rates): the others (dh, pin maps, calibration
-# defaults, the l2 axis's settings, which its object holds) are used at boot only, and a
-# board's RAM is short
-KEEP = ("joints", "links", "gravity_m_s2", "payload_kg", "servo_models", "control")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms
@@ -90,7 +85,6 @@ def _boot(path, write, p, fs, now_ms, clock_us):
     ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
     a = _app.App(p, servos, ax, write, now_ms, estop=b.estop_pressed, fs=fs, cal_problem=problem,
                  clock_us=clock_us or (ticks_us, ticks_diff))
-    a.params = {k: p[k] for k in KEEP if k in p}
     for w in b.warnings:
         a.messages.append(w)            # the banner's [MSG:...] lines
     if gcode is not None:
@@ -175,7 +169,7 @@ def main():
     a, b = boot()
     if a is None:
         return
-    c = a.params.get("control", {})
+    c = a.params().get("control", {})
     run(a, b, c.get("rate_hz", 50), c.get("axis_rate_hz", 500), c.get("watchdog_ms", 0))
 
 

@@ -53,9 +53,10 @@ def _line_error(status):
 class Planner:
     """The planning side of one App: what may be queued, checked before it is."""
 
-    def __init__(self, app):
+    def __init__(self, app, params):
+        """params: the whole validated parameters (the joints' speeds: servo models, axis)."""
         self.app = app
-        self.speeds, self.accels = trajectory.joint_limits(app.params)
+        self.speeds, self.accels = trajectory.joint_limits(params)
         self.boot_slow = True               # the first move after power-up runs at BOOT_SPEED
 
     def require_motion_ok(self):

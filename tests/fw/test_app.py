@@ -192,7 +192,7 @@ def test_continuous_jog_ramps_and_the_dead_man_brakes():
     r.cmd("MOVEJ 0 0 0 0 30 0")
     r.wait_idle(10)
     acc = r.app.jog_accel_mm_s2
-    assert acc == r.app.params["control"]["jog_accel_mm_s2"] == 200.0
+    assert acc == r.app.params()["control"]["jog_accel_mm_s2"] == 200.0
     ys = [r.app.arm.fk(r.app.q_cmd)[1][1]]
 
     def cycle():
