@@ -63,13 +63,27 @@ class LineMotion:
     so a stop lands exactly at the end.
     """
 
-    kind = "run"
+    # What a queued block has not changed yet stays here, on the class: an instance's
+    # attribute table grows as its attributes are set, and 16 blocks wait in the queue (11
+    # attributes of their own: 96 bytes a table on a board, 23 set: 192)
+    kind = "run"              # "jog" for a $J= jog: 0x85 and ! cancel it
+    amount = 0.0
+    stopping = False
+    leftover = 0.0
+    sigma = 0.0
+    sigma_exit = 0.0
+    accel_scale = 1.0         # motion time runs at the feed override k: 1 / k^2 (executor)
+    _k = 0                    # segments done
+    _q0 = None                # the point before qa (the predictor's)
+    qb = None
+    u = 0.0
+    t_seg = 0.0
+    done = False
+    status = ""
 
     def __init__(self, line, feed_mm_s, feed_rad_s, speeds, kind="run", accel=None):
-        self.kind = kind          # "jog" for a $J= jog: 0x85 and ! cancel it
-        self.amount = 0.0
-        self.stopping = False
-        self.leftover = 0.0
+        if kind != "run":
+            self.kind = kind
         if not line.ok:
             raise ValueError("Invalid line: " + line.reason)
         self.line = line
@@ -82,19 +96,11 @@ class LineMotion:
         L = line.length_mm
         self.direction = (line.d[0] / L, line.d[1] / L, line.d[2] / L) if L > 1e-9 else None
         self.a_sig = accel / feed_mm_s if accel and feed_mm_s > 0 else 0.0
-        self.sigma = 0.0 if self.a_sig else 1.0
-        self.sigma_exit = 0.0
-        self.accel_scale = 1.0    # motion time runs at the feed override k: 1 / k^2 (executor)
-        self._k = 0               # segments done
+        if not self.a_sig:
+            self.sigma = 1.0      # no speed profile: the full feed at once
         self.qa = line.q_start    # the points the playing segment joins
-        self._q0 = None           # and the point before qa (the predictor's)
-        self.qb = None
-        self.u = 0.0
-        self.t_seg = 0.0
-        self.done = False
         self.end = line.q_end
-        self.status = ""
-        self._advance()
+        self._advance()           # qb, t_seg
 
     def _advance(self):
         # the next point, solved as Line.points() solves it, and the time to it
@@ -106,7 +112,7 @@ class LineMotion:
             return
         # the last point is the checked end, which replaying its solve gives again: a queued
         # one-segment line (a short G-code block) holds no second copy of it
-        self.qb = line.q_end if k == line.segments else line._next(self.qa, self._q0, k, True)[0]
+        self.qb = line.q_end if k == line.segments else line._next(self.qa, self._q0, k)[0]
         t = self.t_path
         qa = self.qa
         qb = self.qb

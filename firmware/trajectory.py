@@ -32,6 +32,7 @@ QUINTIC = "quintic"
 DEFAULT_L2_SPEED_MM_S = 10.0
 DEG = pi / 180.0
 _RESTART = 0x80               # Line._how: the point was solved again from the point before
+_SOLVE = (1e-3, 1e-5, 30, 0.05)   # Line's default tol_mm, tol_rad, max_iter, sing_eps
 
 
 class Line:
@@ -70,6 +71,8 @@ class Line:
             raise ValueError("Invalid step: step_mm and step_rad must be > 0")
         if not 0 < max_iter < _RESTART:
             raise ValueError("Invalid max_iter: 1 to %d" % (_RESTART - 1))
+        # 23 attributes: an instance's table on a board holds 23 (184 bytes; one more takes
+        # 29), and 16 queued lines each have one: the check's scratch stays in _check
         self.arm = arm
         self.q_start = tuple(q_start)
         self.R_end = R_end
@@ -88,10 +91,9 @@ class Line:
                     int(ceil(self.angle_rad / step_rad - 1e-9)))
         self.segments = n
         self.n = n + 1
-        self._turns = bool(w[0] or w[1] or w[2])      # False: every point has R0
         self._how = bytearray(n + 1)   # per point: RIGM iterations (+ _RESTART: from q_prev)
-        self._solve = (tol_mm, tol_rad, max_iter, sing_eps)
-        self._stats = []
+        s = (tol_mm, tol_rad, max_iter, sing_eps)
+        self._solve = _SOLVE if s == _SOLVE else s      # the usual one shared by every line
         self.max_dq_rad = max_dq_rad
         self.max_dq_mm = max_dq_mm
         self.q_end = None
@@ -118,7 +120,6 @@ class Line:
         """Forget what a checked line can make again (R0, p0, d, w) and the check's scratch,
         while it waits in the motion queue: a board holds 16 queued lines."""
         self.R0 = self.p0 = self.d = self.w = None
-        self._stats = None
 
     def plan(self, budget):
         """Check up to `budget` more points (defer=True lets the control loop spread the
@@ -131,7 +132,8 @@ class Line:
             if r is not None:
                 self.status, self.at_point, self.reason = r
                 self.ok = self.status == OK
-                self.at_mm = self.length_mm * self.at_point / self.segments
+                n = self.segments
+                self.at_mm = self.length_mm if self.at_point == n else self.length_mm * self.at_point / n
                 self._steps = None
                 return True
         return False
@@ -149,14 +151,15 @@ class Line:
             p0 = self.p0
         d = self.d
         p = (p0[0] + s * d[0], p0[1] + s * d[1], p0[2] + s * d[2])
-        if not self._turns:            # exp(0) R0 is R0: no need to compute it
-            return self.R0, p
         w = self.w
+        if not (w[0] or w[1] or w[2]):  # exp(0) R0 is R0: no need to compute it
+            return self.R0, p
         return rotation.mul(rotation.exp((s * w[0], s * w[1], s * w[2])), self.R0), p
 
-    def _next(self, q_prev, q_prev2, k, replay=False):
+    def _next(self, q_prev, q_prev2, k, st=None):
         # solve point k from the previous point, the guess extrapolated from the two before;
-        # replay: solve it as the check did (_how[k]), for points()
+        # st: the check's scratch list (rigm's iteration count), which records how (_how[k]);
+        # None: solve it as the check did, for points()
         arm = self.arm
         R, p = self.pose(k)
         if q_prev2 is None:
@@ -167,12 +170,11 @@ class Line:
             guess = (2.0 * a0 - b0, 2.0 * a1 - b1, 2.0 * a2 - b2, 2.0 * a3 - b3,
                      2.0 * a4 - b4, 2.0 * a5 - b5)
         tol_mm, tol_rad, max_iter, sing_eps = self._solve
-        if replay:
+        if st is None:
             how = self._how[k]
             return rigm.solve(arm, R, p, q_prev if how & _RESTART else guess, False, tol_mm,
                               tol_rad, max_iter, 0.25, 5.0, sing_eps, 0, None,
                               how & ~_RESTART)
-        st = self._stats
         q, status = rigm.solve(arm, R, p, guess, False, tol_mm, tol_rad, max_iter,
                                0.25, 5.0, sing_eps, 0, st)
         how = st[0]
@@ -228,8 +230,9 @@ class Line:
             yield LIMIT + arm.names[j], 0, self._say("starts outside the limits of %s" % arm.names[j], 0)
             return
         prev2 = None
+        st = []
         for k in range(1, self.n):
-            qn, status = self._next(q, prev2, k)
+            qn, status = self._next(q, prev2, k, st)
             if status != rigm.CONVERGED:
                 if status.startswith(rigm.LIMIT):
                     what = "needs %s beyond its limit" % status[len(rigm.LIMIT):]
@@ -291,7 +294,7 @@ class Line:
         prev2 = None
         yield 0, q
         for k in range(1, self.n):
-            qn, status = self._next(q, prev2, k, True)
+            qn, status = self._next(q, prev2, k)
             prev2 = q
             q = qn
             yield k, q

@@ -255,6 +255,29 @@ def test_a_released_line_plays_the_same_points():
     assert seen[0] == seen[1]
 
 
+def test_a_queued_line_keeps_its_attribute_tables_small():
+    """What a queued line block holds of its own (a board keeps 16): a Line's attributes fit
+    a table of 23 slots (24 would take 29), a LineMotion that has not played sets at most 12
+    (the rest are on the class until they change), the usual solve settings are one shared
+    tuple, and an ok line's at_mm is its length itself."""
+    import motion
+    a = arm()
+    q0 = a.to_internal((0, 0, 0, 0, 30, 0))
+    R0, p0 = a.fk(q0)
+    line = trajectory.Line(a, q0, R0, (p0[0] + 0.5, p0[1] - 0.3, p0[2]))
+    assert line.ok, line.reason
+    speeds, _ = trajectory.joint_limits(params())
+    m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
+    line.release()                        # as the planner does to a line that waits
+    assert len(line.__dict__) <= 23, sorted(line.__dict__)
+    assert len(m.__dict__) <= 12, sorted(m.__dict__)
+    assert line._solve is trajectory._SOLVE
+    assert line.at_mm is line.length_mm
+    assert (m.sigma, m.sigma_exit, m.u, m.done, m.stopping, m.kind) == (0.0, 0.0, 0.0, False, False, "run")
+    m.next(q0, 0.02)                      # playing sets its own
+    assert m.sigma > 0.0 and m.u > 0.0
+
+
 def test_a_line_s_last_point_is_its_checked_end():
     """Replaying the last point's solve gives the checked end exactly, so a LineMotion takes
     line.q_end itself for it: a queued one-segment line (a short G-code block) holds one copy."""
