@@ -1,4 +1,4 @@
-# kinematics.py - the arm's DGM, closed-form IGM (all branches, igm.py), Jacobian and singularities.
+# kinematics.py - the arm's DGM, limits and singularities (the IGM in igm.py, the Jacobian in jacobian.py).
 #
 # Standard DH (report, "DH Parameters"), joints R-P-R-R-R-R:
 #   i  theta      d    alpha  a
@@ -14,7 +14,6 @@ from math import cos, pi, sin, sqrt
 
 import rotation
 
-from compat import const
 
 DEG = pi / 180.0
 _RAD = 180.0 / pi
@@ -146,40 +145,9 @@ class Arm:
 
     # ---------------------------------------------------------------- DGM
     def frames(self, q):
-        """Every frame 0..6 as a list of (R, p): the DGM's intermediate products.
-
-        frames(q)[k] is 0T_k; frames(q)[6] == fk(q).
-        """
-        q1, l2, q3, q4, q5, q6 = q
-        l2 = l2 + self.d2
-        L1 = self.L1
-        c1 = cos(q1)
-        s1 = sin(q1)
-        c3 = cos(q3)
-        s3 = sin(q3)
-        R0 = rotation.IDENTITY
-        p0 = (0.0, 0.0, 0.0)
-        R1 = ((c1, 0.0, -s1), (s1, 0.0, c1), (0.0, -1.0, 0.0))
-        p1 = (0.0, 0.0, L1)
-        R2 = ((0.0, s1, c1), (0.0, -c1, s1), (1.0, 0.0, 0.0))
-        p2 = (-l2 * s1, l2 * c1, L1)
-        R3 = ((s1 * s3, c1, -c3 * s1), (-c1 * s3, s1, c1 * c3), (c3, 0.0, s3))
-        p3 = p2
-        out = [(R0, p0), (R1, p1), (R2, p2), (R3, p3)]
-        R, p = R3, p3
-        L3 = self.L3
-        L4 = self.L4
-        for th, d, sa in ((q4, L3, -1.0), (q5, 0.0, 1.0), (q6, L4, 0.0)):
-            ct = cos(th)
-            st = sin(th)
-            if sa == 0.0:
-                T = ((ct, -st, 0.0), (st, ct, 0.0), (0.0, 0.0, 1.0))
-            else:   # alpha = +-90: rows (ct, 0, st sa), (st, 0, -ct sa), (0, sa, 0)
-                T = ((ct, 0.0, st * sa), (st, 0.0, -ct * sa), (0.0, sa, 0.0))
-            p = (p[0] + R[0][2] * d, p[1] + R[1][2] * d, p[2] + R[2][2] * d)
-            R = rotation.mul(R, T)
-            out.append((R, p))
-        return out
+        """jacobian.frames: every frame 0..6 as a list of (R, p); frames(q)[6] == fk(q)."""
+        import jacobian
+        return jacobian.frames(self, q)
 
     def fk(self, q):
         """DGM: (R, p) of the tool frame 6 in the base frame; q in rad and mm, p in mm.
@@ -242,62 +210,17 @@ class Arm:
         return R, p, aux
 
     # ---------------------------------------------------------------- Jacobian
+    # in jacobian.py with frames() and the determinants, imported on first use: the JAC
+    # command, the pictures and the tests need them; jogs and lines use rigm's own columns
     def jacobian(self, q):
-        """Geometric Jacobian at the tool point in the base frame (the report's sigma form).
-
-        Six rows (vx, vy, vz in mm per unit joint speed; wx, wy, wz in rad per unit), six
-        columns: column k = (sigma_k z_{k-1} + (1 - sigma_k) z_{k-1} x (p6 - p_{k-1}),
-        (1 - sigma_k) z_{k-1}). Evaluated for this structure: z0 = (0, 0, 1), z1 = (-s1, c1, 0),
-        z2 = (c1, s1, 0), p3 = p2, p5 = p4, and p6 - p2 = L3 z3 + L4 z5, so column 4 is
-        L4 z3 x z5, column 5 L4 z4 x z5 and column 6 has no linear part.
-        jacobian((0, 0, 0, 0, 0, 0)) column 1 -> (-118, 0, 0, 0, 0, 1).
-        """
-        q1, l2, q3, q4, q5, q6 = q
-        c1 = cos(q1)
-        s1 = sin(q1)
-        c3 = cos(q3)
-        s3 = sin(q3)
-        c4 = cos(q4)
-        s4 = sin(q4)
-        c5 = cos(q5)
-        s5 = sin(q5)
-        L3 = self.L3
-        L4 = self.L4
-        # z3 = 0R3 (0, 0, 1); z4 = 0R3 (-s4, c4, 0); z5 = 0R3 (c4 s5, s4 s5, c5); 0R3 = Rz(q1) M
-        z3x = -c3 * s1
-        z3y = c1 * c3
-        t = s3 * s4
-        z4x = c1 * c4 - s1 * t
-        z4y = s1 * c4 + c1 * t
-        z4z = -c3 * s4
-        m1 = s4 * s5
-        t = c4 * s5
-        m2 = c3 * c5 - s3 * t
-        m3 = c3 * t + s3 * c5
-        ex = L4 * (c1 * m1 - s1 * m2)     # e = L4 z5
-        ey = L4 * (s1 * m1 + c1 * m2)
-        ez = L4 * m3
-        dx = L3 * z3x + ex               # d = p6 - p2
-        dy = L3 * z3y + ey
-        dz = L3 * s3 + ez
-        l2 += self.d2
-        px = dx - l2 * s1                # p6 = p2 + d
-        py = dy + l2 * c1
-        return ((-py, -s1, s1 * dz, z3y * ez - s3 * ey, z4y * ez - z4z * ey, 0.0),
-                (px, c1, -c1 * dz, s3 * ex - z3x * ez, z4z * ex - z4x * ez, 0.0),
-                (0.0, 0.0, c1 * dy - s1 * dx, z3x * ey - z3y * ex, z4x * ey - z4y * ex, 0.0),
-                (0.0, 0.0, c1, z3x, z4x, ex / L4),
-                (0.0, 0.0, s1, z3y, z4y, ey / L4),
-                (1.0, 0.0, 0.0, s3, z4z, m3))
+        """jacobian.jacobian: the geometric Jacobian at the tool point, base frame."""
+        import jacobian
+        return jacobian.jacobian(self, q)
 
     def det_closed(self, q):
-        """The report's closed-form det J = L3 cos q3 sin q5 (l2 + L3 cos q3), in mm^3.
-
-        det_closed((0, 0, 0, 0, 0, 0)) -> 0 (q5 = 0 is the wrist singularity);
-        det_closed((0, 10, 0, 0, pi/2, 0)) -> 64 * 1 * 1 * 74 = 4736.
-        """
-        c3 = cos(q[2])
-        return self.L3 * c3 * sin(q[4]) * (q[1] + self.d2 + self.L3 * c3)
+        """jacobian.det_closed: the report's closed-form det J (mm^3)."""
+        import jacobian
+        return jacobian.det_closed(self, q)
 
     def singularity_factors(self, q):
         """(cos q3, sin q5, rho / (L3 + L4)): the report's three factors of det J, each
@@ -345,31 +268,6 @@ class Arm:
 
 
 def det6(J):
-    """Determinant of a square matrix (rows of floats) by Gaussian elimination with partial
-    pivoting; used to check the closed form and by the JAC command."""
-    n = len(J)
-    A = [list(r) for r in J]
-    det = 1.0
-    for c in range(n):
-        piv = c
-        big = abs(A[c][c])
-        for r in range(c + 1, n):
-            v = abs(A[r][c])
-            if v > big:
-                big = v
-                piv = r
-        if big == 0.0:
-            return 0.0
-        if piv != c:
-            A[c], A[piv] = A[piv], A[c]
-            det = -det
-        row = A[c]
-        d = row[c]
-        det *= d
-        for r in range(c + 1, n):
-            f = A[r][c] / d
-            if f != 0.0:
-                rr = A[r]
-                for k in range(c + 1, n):
-                    rr[k] -= f * row[k]
-    return det
+    """jacobian.det6: determinant of a square matrix (rows of floats)."""
+    import jacobian
+    return jacobian.det6(J)
