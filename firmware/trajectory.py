@@ -117,9 +117,13 @@ class Line:
         self.w = rigm.rot_error(self.R_end, R0)
 
     def release(self):
-        """Forget what a checked line can make again (R0, p0, d, w) and the check's scratch,
-        while it waits in the motion queue: a board holds 16 queued lines."""
+        """Forget what a checked line can make again (R0, p0, d, w) while it waits in the
+        motion queue: a board holds 16 queued lines. A one-segment line (a short G-code
+        block) plays from q_start to q_end, both solved: its end pose and how the check
+        solved it (p_end, _how) go too, and pose() is not asked of it again."""
         self.R0 = self.p0 = self.d = self.w = None
+        if self.segments == 1:
+            self.p_end = self._how = None
 
     def plan(self, budget):
         """Check up to `budget` more points (defer=True lets the control loop spread the
@@ -287,17 +291,20 @@ class Line:
 
     def points(self):
         """Generator of (k, q) for k = 0 .. n - 1, each q solved when asked for (one RIGM
-        per call): what the check solved, so it holds only for an ok line."""
+        per call; the last is q_end, which that solve gives again): what the check solved,
+        so it holds only for an ok line."""
         if not self.ok:
             raise ValueError("Invalid line: " + self.reason)
         q = self.q_start
         prev2 = None
         yield 0, q
-        for k in range(1, self.n):
+        n = self.segments
+        for k in range(1, n):
             qn, status = self._next(q, prev2, k)
             prev2 = q
             q = qn
             yield k, q
+        yield n, self.q_end      # the checked end: replaying its solve gives it exactly
 
 
 # ---------------------------------------------------------------------- joint moves

@@ -269,6 +269,8 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
     speeds, _ = trajectory.joint_limits(params())
     m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
     line.release()                        # as the planner does to a line that waits
+    assert line.segments == 1 and line.p_end is None and line._how is None   # played from its ends
+    assert [q for _, q in line.points()] == [q0, line.q_end]
     assert len(line.__dict__) <= 23, sorted(line.__dict__)
     assert len(m.__dict__) <= 12, sorted(m.__dict__)
     assert line._solve is trajectory._SOLVE
@@ -289,6 +291,9 @@ def test_a_line_s_last_point_is_its_checked_end():
     for dx, n_min in ((0.6, 2), (6.0, 6)):
         line = trajectory.Line(a, q0, R0, (p0[0] + dx, p0[1] - 0.3, p0[2]))
         assert line.ok and line.n >= n_min, (line.reason, line.n)
-        assert [q for _, q in line.points()][-1] == line.q_end
+        pts = [q for _, q in line.points()]
+        n = line.segments
+        again = line._next(pts[n - 1], pts[n - 2] if n >= 2 else None, n)[0]   # replayed
+        assert again == line.q_end and pts[-1] is line.q_end
         m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
         assert (m.qb is line.q_end) == (line.segments == 1)
