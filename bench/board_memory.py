@@ -18,10 +18,11 @@
 import gc
 import sys
 
-ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "jacobian", "igm", "ramp", "motion", "protocol",
-         "params", "persist", "wcs", "servo", "statics", "commands", "service", "coords", "axis",
-         "homing", "trajectory", "planner", "pose", "executor", "receiver", "status", "tasks", "app",
-         "board", "gcode", "settings", "main")   # every firmware module, each after those it imports
+ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "jacobian", "igm", "ramp",
+         "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "statics",
+         "commands", "service", "coords", "axis", "homing", "trajectory", "planner", "pose",
+         "executor", "receiver", "status", "tasks", "app", "board", "gcode", "settings",
+         "main")   # every firmware module, each after those it imports
 
 
 def live():

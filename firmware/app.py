@@ -346,7 +346,7 @@ class App:
         self.state = proto.ALARM
         self.alarm = code
         self.write("ALARM:%d" % code)
-        self.write("[MSG:%s%s]" % (proto.ALARMS.get(code, "alarm"), (": " + why) if why else ""))
+        self.write("[MSG:%s%s]" % (proto.alarm_text(code), (": " + why) if why else ""))
 
     def fault(self, e):
         """A firmware bug in one command or one cycle (any Exception; KeyboardInterrupt is

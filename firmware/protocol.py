@@ -44,7 +44,9 @@ def is_realtime(b):
 # One error table for the native commands and for G-code (docs/protocol.md lists it): GRBL
 # 1.1's numbers where GRBL has the error; RobotWorks' own from 200 (they were 50-61), a block
 # no sender's table holds (GRBL 1-38, grblHAL 1-84 and 253-255, FluidNC up to 179), so a
-# sender's lookup never shows another firmware's message for them.
+# sender's lookup never shows another firmware's message for them. The codes are here, their
+# words in errors.py (with the alarms'), imported by the first error: a session without one
+# never holds them (2.3 KB on a board).
 E_EXPECTED_LETTER = const(1)
 E_BAD_NUMBER = const(2)
 E_INVALID_STATEMENT = const(3)
@@ -82,46 +84,9 @@ E_BAD_VALUE = const(209)
 E_BUSY = const(210)
 E_INTERNAL = const(211)
 
-ERRORS = {
-    E_EXPECTED_LETTER: "expected a command letter",
-    E_BAD_NUMBER: "bad number format",
-    E_INVALID_STATEMENT: "invalid $ statement",
-    E_NEGATIVE: "negative value",
-    E_HOMING_DISABLED: "homing is disabled",
-    E_NOT_IDLE: "not idle",
-    E_LOCKED: "locked: alarm or jog",
-    E_LINE_TOO_LONG: "line too long",
-    E_TRAVEL: "travel exceeded",
-    E_BAD_JOG: "invalid jog command",
-    E_UNSUPPORTED: "unsupported or invalid g-code command",
-    E_MODAL: "modal group violation",
-    E_NO_FEED: "undefined feed rate",
-    E_NOT_INTEGER: "value must be an integer",
-    E_TWO_AXIS_COMMANDS: "two commands that both use axis words",
-    E_REPEATED_WORD: "repeated word",
-    E_NO_AXIS_WORDS: "no axis words",
-    E_BAD_LINE_NUMBER: "invalid line number",
-    E_MISSING_VALUE: "missing a required value word",
-    E_COORD_SYS: "unsupported coordinate system",
-    E_G53: "G53 only with G0 and G1",
-    E_UNUSED_AXIS: "axis words with no command that uses them",
-    E_BAD_TARGET: "invalid motion target",
-    E_UNUSED_VALUE: "unused value words",
-    E_UNKNOWN_COMMAND: "unknown command",
-    E_ARG_COUNT: "wrong number of arguments",
-    E_BAD_BYTE: "control byte in a line",
-    E_UNREACHABLE: "unreachable pose",
-    E_JOINT_LIMIT: "outside a joint limit",
-    E_SINGULAR: "singularity on the path",
-    E_TORQUE: "torque over a servo's stall torque",
-    E_NOT_FOUND: "not found",
-    E_FLASH: "flash write failed",
-    E_BAD_VALUE: "bad value",
-    E_BUSY: "busy",
-    E_INTERNAL: "internal error",
-}
 
-# Alarms (GRBL's numbers where the meaning is the same): printed as ALARM:N, state Alarm.
+# Alarms (GRBL's numbers where the meaning is the same): printed as ALARM:N, state Alarm;
+# their words in errors.py.
 A_HARD_LIMIT = const(1)      # end stop hit outside homing
 A_SOFT_LIMIT = const(2)
 A_ABORT = const(3)           # reset while moving: the position may be lost
@@ -132,21 +97,10 @@ A_PARAMS = const(12)         # bad parameter file: outputs stay off
 A_WATCHDOG = const(13)
 A_INTERNAL = const(14)       # a firmware bug in one command or one cycle: the arm holds
 
-ALARMS = {
-    A_HARD_LIMIT: "end stop hit",
-    A_SOFT_LIMIT: "soft limit",
-    A_ABORT: "reset while in motion",
-    A_HOMING_FAIL: "homing failed: end stop not found",
-    A_ESTOP: "emergency stop",
-    A_STALL: "axis stall",
-    A_PARAMS: "bad parameters",
-    A_WATCHDOG: "watchdog reset",
-    A_INTERNAL: "internal error",
-}
 
 
 class ProtocolError(Exception):
-    """A refused line: code from ERRORS, text says what exactly. Nothing has moved."""
+    """A refused line: code from errors.ERRORS, text says what exactly. Nothing has moved."""
 
     def __init__(self, code, text=""):
         super().__init__(code, text)
@@ -155,11 +109,18 @@ class ProtocolError(Exception):
 
 
 def error_line(code, text=""):
-    """'error:53 unreachable pose: out of reach ...' (the table's words, then the detail)."""
-    base = ERRORS.get(code, "error")
+    """'error:203 unreachable pose: out of reach ...' (the table's words, then the detail)."""
+    import errors
+    base = errors.ERRORS.get(code, "error")
     if text:
         return "error:%d %s: %s" % (code, base, text)
     return "error:%d %s" % (code, base)
+
+
+def alarm_text(code):
+    """The words of ALARM:code (errors.ALARMS): alarm_text(A_STALL) -> 'axis stall'."""
+    import errors
+    return errors.ALARMS.get(code, "alarm")
 
 
 # framer results

@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 from hypothesis.control import currently_in_test_context
 
 import app as app_mod
+import errors
 import planner
 import protocol as proto
 import rig as rig_mod
@@ -198,8 +199,8 @@ def kind_of(line):
         return "final"
     if line.startswith("error:"):
         code = int(line[6:].split(" ", 1)[0])
-        assert code in proto.ERRORS, line
-        assert line.startswith("error:%d %s" % (code, proto.ERRORS[code])), line
+        assert code in errors.ERRORS, line
+        assert line.startswith("error:%d %s" % (code, errors.ERRORS[code])), line
         return "final"
     if line.startswith("[") and line.endswith("]"):
         return "data"

@@ -71,7 +71,8 @@ def test_error_lines_and_tables():
     # which grblHAL's table and bCNC's show as other firmware's errors: 50 as
     # "Emergency stop", 60 as an SD card error): outside GRBL's 1-38, grblHAL's 1-84 and
     # 253-255 and FluidNC's 1-179
-    for code in proto.ERRORS:
+    import errors
+    for code in errors.ERRORS:
         assert 0 < code <= 38 or 200 <= code < 253, code
     assert proto.E_TRAVEL == 15 and proto.E_BAD_JOG == 16 and proto.E_UNSUPPORTED == 20   # GRBL's numbers
     assert proto.E_COORD_SYS == 29 and proto.E_LINE_TOO_LONG == 11 and proto.E_NOT_IDLE == 8
