@@ -18,11 +18,12 @@
 import gc
 import sys
 
+# every firmware module, each after those it imports
 ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "jacobian", "igm", "ramp",
          "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "statics",
          "commands", "service", "coords", "axis", "homing", "trajectory", "planner", "pose",
-         "executor", "receiver", "status", "tasks", "app", "board", "gcode", "settings",
-         "main")   # every firmware module, each after those it imports
+         "executor", "receiver", "status", "tasks", "app", "board", "board_pio", "board_irq",
+         "board_pwmdir", "gcode", "settings", "main")
 
 
 def live():

@@ -1,5 +1,7 @@
 # test_board.py - board.py builds the hardware from the pin maps; params refuse bad pin maps.
 import board
+import board_pio
+import board_pwmdir
 import machine
 import params as P
 import plant
@@ -18,7 +20,7 @@ def test_rp2_board_builds_every_output_as_the_pin_map_says():
     for g in (8, 9):
         assert machine.HW.pwm_of(g).freq() == p["axis"]["motor_pwm_hz"]
         assert machine.HW.pwm_of(g).duty_u16() == 0          # coasting at start
-    assert isinstance(b.encoder, board.QuadPIO) and b.encoder.sm.id == 4 and b.encoder.sm.offset == 0
+    assert isinstance(b.encoder, board_pio.QuadPIO) and b.encoder.sm.id == 4 and b.encoder.sm.offset == 0
     assert b.encoder.count() == 0
     assert not b.endstop.closed() and not b.estop_pressed()
     assert b.warnings == []
@@ -42,7 +44,7 @@ def test_motor_driver_duties():
     inv = board.HBridge(10, 11, 20000, invert=True)
     inv.drive(0.25)
     assert machine.HW.pwm_of(10).duty_u16() == 0 and machine.HW.pwm_of(11).duty_u16() == 16384
-    d = board.PwmDir(12, 14, 20000, dir2=15)
+    d = board_pwmdir.PwmDir(12, 14, 20000, dir2=15)
     d.drive(-0.5)
     assert machine.HW.out[14] == 0 and machine.HW.out[15] == 1 and machine.HW.pwm_of(12).duty_u16() == 32768
     d.drive(0.5)
@@ -77,7 +79,7 @@ def test_motor_driver_integer_duties():
     inv = board.HBridge(10, 11, 20000, invert=True)
     inv.drive_u16(16384)
     assert machine.HW.pwm_of(10).duty_u16() == 0 and machine.HW.pwm_of(11).duty_u16() == 16384
-    d = board.PwmDir(12, 14, 20000, dir2=15)
+    d = board_pwmdir.PwmDir(12, 14, 20000, dir2=15)
     d.drive_u16(-32768)
     assert machine.HW.out[14] == 0 and machine.HW.out[15] == 1 and machine.HW.pwm_of(12).duty_u16() == 32768
     d.drive_u16(100)
@@ -120,8 +122,8 @@ def test_pio_count_at_every_fifo_level():
     # the first left
     machine.sim_reset("rp2")
     board.rp2.PIO(1).remove_program()
-    enc = board.QuadPIO(5, 10, 11)
-    o = board.OFFSET
+    enc = board_pio.QuadPIO(5, 10, 11)
+    o = board_pio.OFFSET
     for n in (1, 2, 3, 4):
         enc.sm = _Fifo([o + 10 + k for k in range(n)], o + 50)
         want = 50 if n == 4 else 10 + n - 1

@@ -1,5 +1,7 @@
 # test_sim.py - the host fakes refuse what the chips refuse; the plant does what the hardware does.
 import board
+import board_irq
+import board_pio
 import machine
 import plant
 import rp2
@@ -87,7 +89,7 @@ def test_pio_assembler_and_loader_limits():
     # the encoder program fills PIO0 completely: it cannot go where a program already sits
     machine.Pin(10, machine.Pin.IN, machine.Pin.PULL_UP)
     machine.Pin(11, machine.Pin.IN, machine.Pin.PULL_UP)
-    e = raises(OSError, board.QuadPIO, 1, 10, 11)
+    e = raises(OSError, board_pio.QuadPIO, 1, 10, 11)
     assert "ENOMEM" in str(e), e
     rp2.PIO(0).remove_program()
     rp2.PIO(1).remove_program()
@@ -141,7 +143,7 @@ def test_pio_encoder_never_loses_counts_at_top_speed():
     machine.sim_reset("rp2")
     rp2.PIO(1).remove_program()
     pl = plant.Plant(p, "rp2", friction=0.0, load=0.0, reset=False)
-    slow = board.QuadPIO(5, 10, 11)
+    slow = board_pio.QuadPIO(5, 10, 11)
     slow.sm.freq = 40000                          # 40 kHz: a round takes 200..275 us
     slow.sm.cyc = slow.sm._cycle_at(machine.HW.now_us)
     m = board.HBridge(8, 9, 20000)
@@ -162,7 +164,7 @@ def test_pcnt_encoder_on_esp32_and_the_irq_fallback():
     try:
         pl = plant.Plant(p, "esp32", friction=0.0, load=0.0)
         b = board.Board(p, "esp32")
-        assert isinstance(b.encoder, board.QuadIRQ) and b.warnings, b.warnings
+        assert isinstance(b.encoder, board_irq.QuadIRQ) and b.warnings, b.warnings
         machine.HW.irq_latency_us = 20            # quick IRQs keep up at a gentle speed
         b.motor.drive(0.2)
         for _ in range(100):
