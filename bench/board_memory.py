@@ -19,11 +19,11 @@ import gc
 import sys
 
 # every firmware module, each after those it imports
-ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "jacobian", "igm", "ramp",
+ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "reach", "jacobian", "igm", "ramp",
          "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "statics",
          "commands", "service", "coords", "axis", "homing", "trajectory", "planner", "pose",
-         "executor", "receiver", "status", "tasks", "app", "board", "board_pio", "board_irq",
-         "board_pwmdir", "gcode", "settings", "main")
+         "escape", "executor", "receiver", "status", "tasks", "app", "board", "board_pio",
+         "board_irq", "board_pwmdir", "gcode", "settings", "main")
 
 
 def live():

@@ -7,14 +7,10 @@
 # few points per control cycle (plan_step), and its answer ('ok' or where it fails) is sent
 # when the check ends. Refusals raise protocol.ProtocolError: nothing has been queued.
 # A $J= jog whose line is refused because it starts at (or next to) a singularity moves
-# anyway, by a joint move that says what it cannot hold (singular_jog).
-from math import sqrt
-
+# anyway, by a joint move that says what it cannot hold (singular_jog, escape.py).
 import motion
 import protocol as proto
-import rigm
 import trajectory
-from kinematics import DEG
 
 QUEUE_MAX = 16             # planner blocks a sender may have queued
 BOOT_SPEED = 0.25          # speed scale of the first move after power-up (servos unhomed)
@@ -221,46 +217,7 @@ class Planner:
         app.write("ok")
 
     def singular_jog(self, line, feed):
-        """A $J= jog whose straight line was refused, from a pose inside a singularity's
-        slow zone (a factor below the jogger's slow_at: q5 within 8.6 deg of 0 at power-up
-        or in any saved pose): no straight line holding the orientation leaves it (at q = 0
-        a 1 mm step along x needs q4 and q6 to swing 90 deg), so the jog moves anyway,
-        by a joint move, and says what it does not hold. A translation puts the tool point
-        exactly on the step (position-only RIGM) and lets the orientation turn as the arm
-        does; a rotation reaches the exact pose (the IGM's nearest solution) and the tool
-        point leaves its place on the way. At most feed (mm/s; a turn at feed / MM_PER_RAD).
-        True when queued and answered; False: not possible, the caller refuses the jog."""
-        app = self.app
-        arm = app.arm
-        q0 = line.q_start
-        name, f = rigm.nearest_singularity(arm, q0)
-        if f >= app.jogger.slow_at:
-            return False
-        if line.angle_rad <= 1e-9:
-            q, status = rigm.solve(arm, None, line.p_end, q0, True)
-            if status != rigm.CONVERGED:
-                return False
-            w = rigm.rot_error(arm.fk(q)[0], line.R0)
-            what = "the orientation turned %.2f deg" % (sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) / DEG)
-            t_min = line.length_mm / feed
-        else:
-            sols = arm.ik(line.R_end, line.p_end, q_near=q0)
-            if not sols:
-                return False
-            q = sols[0]
-            what = "the tool point left the line on the way"
-            t_min = max(line.length_mm / feed, line.angle_rad * motion.MM_PER_RAD / feed)
-        try:
-            self.check_target(q)
-        except proto.ProtocolError:
-            return False
-        s = self.speed_scale()
-        mv = trajectory.JointMove(arm, self.speeds, self.accels, q0, q, speed_scale=s)
-        if 0.0 < mv.duration < t_min:        # no faster than the feed asked
-            mv = trajectory.JointMove(arm, self.speeds, self.accels, q0, q, speed_scale=s * mv.duration / t_min)
-        self.enqueue(motion.JointMotion(mv, "jog"), q)
-        app.write("[MSG:jog from the %s singularity: a joint move; %s]" % (name, what))
-        if app.gcode is not None:
-            app.gcode.q_seen = app.q_plan
-        app.write("ok")
-        return True
+        """escape.jog: a refused $J= jog from inside a singularity's slow zone, moved by a
+        joint move anyway (True: queued and answered). In escape.py, imported on first use."""
+        import escape
+        return escape.jog(self, line, feed)
