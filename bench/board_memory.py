@@ -23,7 +23,7 @@ ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "reach", "jacobian",
          "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "statics",
          "commands", "service", "coords", "axis", "homing", "trajectory", "planner", "pose",
          "escape", "executor", "receiver", "status", "tasks", "app", "board", "board_pio",
-         "board_irq", "board_pwmdir", "gcode", "settings", "main")
+         "board_irq", "board_pwmdir", "gcode", "settings", "startup", "main")
 
 
 def live():

@@ -14,6 +14,8 @@ except ImportError:  # very old ports
     import uselect as select
 
 PARAMS = "shared_params.json"
+# needed at boot only: startup.py (builds the App), params.py (the checks)
+_BOOT_ONLY = ("startup", "params")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms
@@ -50,63 +52,15 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
     at path; fs: persist's file operations for the flash files (None: the board's own);
     now_ms: the millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line
     planning per cycle (None: the board's). The test rig passes its simulated ones."""
-    had = "params" in sys.modules
+    had = [n for n in _BOOT_ONLY if n in sys.modules]
     try:
-        return _boot(path, write, p, fs, now_ms, clock_us)
+        import startup
+        return startup.build(path, write, p, fs, now_ms, clock_us or (ticks_us, ticks_diff))
     finally:
-        # params.py (the checks) is needed at boot only: forgotten, unless it was loaded before
-        if not had and "params" in sys.modules:
-            del sys.modules["params"]
-
-
-def _boot(path, write, p, fs, now_ms, clock_us):
-    # every module first, then the objects: compiling a module (from .py) needs large free
-    # blocks, which the objects made at boot would break up
-    import board as _board
-    import params as _params
-    try:
-        p = _params.load(path) if p is None else _params.validate(p)
-        p = _params.check_firmware(p, _board.detect())
-    except _params.ParamsError as e:
-        write("ALARM:12")
-        write("[MSG:bad parameters, outputs off: %s]" % e)
-        return None, None
-    import axis as _axis
-    import servo as _servo
-    import app as _app
-    gcode, why = _import_gcode()
-    b = _board.Board(p)
-    cal, problem = _servo.load_calibration(p, fs=fs)
-    servos = {}
-    for j in p["joints"]:
-        if j["type"] == "revolute":
-            n = j["name"]
-            servos[n] = _servo.from_params(b.servo_pwm[n], p, n, cal[n])
-    ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
-    a = _app.App(p, servos, ax, write, now_ms, estop=b.estop_pressed, fs=fs, cal_problem=problem,
-                 clock_us=clock_us or (ticks_us, ticks_diff))
-    for w in b.warnings:
-        a.messages.append(w)            # the banner's [MSG:...] lines
-    if gcode is not None:
-        try:
-            a.gcode = gcode.Parser(a)
-        except Exception as e:
-            why = "%s: %s" % (type(e).__name__, e)
-    if why:
-        a.messages.append("G-code off: " + why)
-    return a, b
-
-
-def _import_gcode():
-    """(the gcode module, '') or (None, why not): a build without gcode.py has no G-code and
-    says nothing; one whose gcode.py fails to import says why at boot."""
-    try:
-        import gcode
-        return gcode, ""
-    except Exception as e:
-        if isinstance(e, ImportError) and str(e).lower() == "no module named 'gcode'":
-            return None, ""
-        return None, "%s: %s" % (type(e).__name__, e)
+        # what only the boot needs is forgotten, unless it was loaded before (a board's RAM)
+        for n in _BOOT_ONLY:
+            if n not in had and n in sys.modules:
+                del sys.modules[n]
 
 
 def run(a, b, rate_hz=50, axis_rate_hz=500, watchdog_ms=0):
