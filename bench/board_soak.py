@@ -11,6 +11,9 @@
 import gc
 
 import boardrig
+import protocol
+
+INTERNAL = "error:%d" % protocol.E_INTERNAL    # an exception in a command (the arm holds)
 
 BAD = ("FROB", "G1 X1e999", "$J=G91 Q1 F100", "MOVEJ 1 2 3", "LINE 1e9 0 0", "G2 X1",
        "JOGV X", "MOVEJ 0 0 0 0 300 0", "TASK GO nowhere", "\x01\x02junk")
@@ -29,10 +32,12 @@ class Lcg:
 
 
 class CountingRig(boardrig.BoardRig):
-    """Counts the answers, internal errors (error:61) and MemoryErrors in the output."""
+    """Counts the answers, internal errors (error:211) and MemoryErrors in the output."""
 
     def __init__(self, chip):
         self.oks = self.errors = self.internal = self.memory = 0
+        self.first_bad = None     # the first internal error or MemoryError line, kept as sent
+        self.bad_at = 0           # and the simulated time then (us)
         # the last few output lines only: 200 status reports would hold ~30 KB of the heap
         boardrig.BoardRig.__init__(self, chip, keep=5)
 
@@ -41,10 +46,16 @@ class CountingRig(boardrig.BoardRig):
             self.oks += 1
         elif line.startswith("error:"):
             self.errors += 1
-            if line.startswith("error:61"):
+            if line.startswith(INTERNAL):
                 self.internal += 1
+                if self.first_bad is None:
+                    self.first_bad = line
+                    self.bad_at = self.t_us
         if "MemoryError" in line:
             self.memory += 1
+            if self.first_bad is None:
+                self.first_bad = line
+                self.bad_at = self.t_us
         boardrig.BoardRig.write(self, line)
 
 
@@ -53,8 +64,8 @@ def gcode_block(k):
     return "G1 X%.1f Y%.1f F600" % ((1.0 if (k // 5) % 2 == 0 else -1.0), (0.5 if k % 2 else -0.5))
 
 
-def soak(cycles=20000, chip="esp32"):
-    rnd = Lcg(7)
+def soak(cycles=20000, chip="esp32", seed=7):
+    rnd = Lcg(seed)
     rig = CountingRig(chip)
     rig.send("MOVEJ 0 0 0 0 30 0")
     rig.run_until_idle()
@@ -114,6 +125,8 @@ def soak(cycles=20000, chip="esp32"):
     print("SOAK state %s" % rig.app.state)
     if mem_error:
         print("SOAK raised %s" % mem_error)
+    if rig.first_bad is not None:
+        print("SOAK first_bad %s (at %d ms)" % (rig.first_bad, rig.bad_at // 1000))
     for line in rig.out[-5:]:
         print("SOAK last %s" % line)
 

@@ -16,7 +16,7 @@ import plant as _plant
 
 AXIS_PERIODS = 10          # 500 Hz axis loop in a 50 Hz control cycle (shared_params control)
 AXIS_DT = 0.002
-AXIS_US = 2000                 # what main.run hands App.fast_us at 500 Hz
+AXIS_US = 2000                 # what main.run hands App.axis_update at 500 Hz
 CYCLE_DT = 0.02
 
 

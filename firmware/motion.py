@@ -102,11 +102,21 @@ class LineMotion:
         self.end = line.q_end
         self._advance()           # qb, t_seg
 
+    def release(self):
+        """While it waits in the queue (a board holds 16): a one-segment line lets its Line
+        go (it plays from qa to qb, both solved already, and asks the Line nothing more); a
+        longer one has its Line forget what it can make again (Line.release)."""
+        line = self.line
+        if line.segments == 1:
+            self.line = None
+        else:
+            line.release()
+
     def _advance(self):
         # the next point, solved as Line.points() solves it, and the time to it
         k = self._k + 1
         line = self.line
-        if k >= line.n:
+        if line is None or k >= line.n:   # (None: a released one-segment line, at its end)
             self.qb = None
             self.done = True
             return
@@ -133,7 +143,9 @@ class LineMotion:
     def tau_left(self):
         """The nominal time left (s at the full feed; segments a joint slows count as not
         slowed, so braking starts early rather than late)."""
-        return (1.0 - self.u) * self.t_seg + (self.line.segments - self._k - 1) * self.t_path
+        line = self.line
+        n = 1 if line is None else line.segments
+        return (1.0 - self.u) * self.t_seg + (n - self._k - 1) * self.t_path
 
     def _sigma(self, dt):
         a = self.a_sig

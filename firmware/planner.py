@@ -121,7 +121,7 @@ class Planner:
                 app.q_plan = q_end
             return
         if (app.queue or app.motion is not None) and isinstance(m, motion.LineMotion):
-            m.line.release()             # it waits: keep only what replays it
+            m.release()                  # it waits: keep only what replays it
         app.queue.append(m)
         if m.kind == "run":
             self.boot_slow = False       # only the first move after power-up is slow

@@ -118,12 +118,9 @@ class Line:
 
     def release(self):
         """Forget what a checked line can make again (R0, p0, d, w) while it waits in the
-        motion queue: a board holds 16 queued lines. A one-segment line (a short G-code
-        block) plays from q_start to q_end, both solved: its end pose and how the check
-        solved it (p_end, _how) go too, and pose() is not asked of it again."""
+        motion queue: a board holds 16 queued lines (a one-segment one is let go whole:
+        motion.LineMotion.release)."""
         self.R0 = self.p0 = self.d = self.w = None
-        if self.segments == 1:
-            self.p_end = self._how = None
 
     def plan(self, budget):
         """Check up to `budget` more points (defer=True lets the control loop spread the

@@ -259,7 +259,8 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
     """What a queued line block holds of its own (a board keeps 16): a Line's attributes fit
     a table of 23 slots (24 would take 29), a LineMotion that has not played sets at most 12
     (the rest are on the class until they change), the usual solve settings are one shared
-    tuple, and an ok line's at_mm is its length itself."""
+    tuple, an ok line's at_mm is its length itself, and a waiting one-segment block lets its
+    Line go (it plays from its two solved points all the same)."""
     import motion
     a = arm()
     q0 = a.to_internal((0, 0, 0, 0, 30, 0))
@@ -268,16 +269,27 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
     assert line.ok, line.reason
     speeds, _ = trajectory.joint_limits(params())
     m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
-    line.release()                        # as the planner does to a line that waits
-    assert line.segments == 1 and line.p_end is None and line._how is None   # played from its ends
-    assert [q for _, q in line.points()] == [q0, line.q_end]
     assert len(line.__dict__) <= 23, sorted(line.__dict__)
-    assert len(m.__dict__) <= 12, sorted(m.__dict__)
     assert line._solve is trajectory._SOLVE
     assert line.at_mm is line.length_mm
+    assert [q for _, q in line.points()] == [q0, line.q_end]
+    tau = m.tau_left()
+    m.release()                           # as the planner does to a block that waits
+    assert line.segments == 1 and m.line is None          # it plays from qa to qb, both solved
+    assert m.qa is q0 and m.qb is line.q_end and m.tau_left() == tau
+    assert len(m.__dict__) <= 12, sorted(m.__dict__)
     assert (m.sigma, m.sigma_exit, m.u, m.done, m.stopping, m.kind) == (0.0, 0.0, 0.0, False, False, "run")
-    m.next(q0, 0.02)                      # playing sets its own
-    assert m.sigma > 0.0 and m.u > 0.0
+    q = q0
+    for _ in range(100):                  # playing sets its own, and ends at the checked end
+        q = m.next(q, 0.02)
+        assert m.sigma > 0.0
+        if m.done:
+            break
+    assert m.done and q is line.q_end
+    longer = trajectory.Line(a, q0, R0, (p0[0] + 5.0, p0[1] - 0.3, p0[2]))
+    m = motion.LineMotion(longer, 20.0, 0.4, speeds, accel=200.0)
+    m.release()
+    assert m.line is longer and longer.R0 is None and longer.segments > 1
 
 
 def test_a_line_s_last_point_is_its_checked_end():
