@@ -294,9 +294,16 @@ def test_mpremote_right_after_a_reset(tmp_path):
     log = tmp_path / "vboard.log"
     with open(log, "w") as err, VBoardProcess(flash=standin_flash(tmp_path / "flash"),
                                               stderr=err, verbose=True) as vb:
-        for _ in range(10):
-            mpremote(vb.port, "reset")
-            assert mpremote(vb.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+        for k in range(10):
+            try:
+                mpremote(vb.port, "reset")
+                assert mpremote(vb.port, "exec", "print(6 * 7)", timeout=15).strip() == "42"
+            except (subprocess.TimeoutExpired, AssertionError) as e:
+                # what the board saw says which side lost the bytes (a run at load 7.5 on 2
+                # CPUs once timed out in `reset`): the supervisor's log with the failure
+                err.flush()
+                raise AssertionError(f"round {k}: {e}\n--- vboard -v log (last 4000 chars):\n"
+                                     f"{log.read_text()[-4000:]}") from e
     text = log.read_text()
     assert text.count("hard reset") >= 1 and "status -2" not in text, text
 
