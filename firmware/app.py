@@ -55,7 +55,7 @@ class App:
 
     def __init__(self, params, servos, axis, write, now_ms, estop=None, fs=None, cal_problem=None,
                  clock_us=None):
-        # KEEP, kept as its JSON text: 1.5 KB on a board's heap where the objects took 3.5
+        # KEEP, kept as its JSON text: 1.5 KB on a board's heap where the objects took 2.3
         # (a float is a 16-byte object there, its text 4-8 bytes); params() parses it
         self._kept = json.dumps({k: params[k] for k in KEEP if k in params})
         self.arm = arm = kinematics.Arm(params)

@@ -46,7 +46,7 @@ def is_realtime(b):
 # no sender's table holds (GRBL 1-38, grblHAL 1-84 and 253-255, FluidNC up to 179), so a
 # sender's lookup never shows another firmware's message for them. The codes are here, their
 # words in errors.py (with the alarms'), imported by the first error: a session without one
-# never holds them (2.3 KB on a board).
+# never holds them (2.5 KB on a board).
 E_EXPECTED_LETTER = const(1)
 E_BAD_NUMBER = const(2)
 E_INVALID_STATEMENT = const(3)
