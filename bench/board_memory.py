@@ -20,7 +20,7 @@ import sys
 
 # every firmware module, each after those it imports
 ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "reach", "jacobian", "igm", "ramp",
-         "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "statics",
+         "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "calibration", "statics",
          "commands", "service", "coords", "axis", "homing", "trajectory", "planner", "pose",
          "escape", "executor", "receiver", "status", "tasks", "app", "board", "board_pio",
          "board_irq", "board_pwmdir", "gcode", "settings", "startup", "main")
@@ -68,7 +68,8 @@ def measure(chip="rp2", breakdown=False, preload=False):
         mark("part:params")
         b = _board.Board(p)
         mark("part:board")
-        cal, problem = _servo.load_calibration(p)
+        import calibration
+        cal, problem = calibration.load_calibration(p)
         servos = {}
         for j in p["joints"]:
             if j["type"] == "revolute":

@@ -17,11 +17,9 @@ import executor as _executor
 import jog as _jog
 import kinematics
 import planner as _planner
-import pose
 import protocol as proto
 import receiver as _receiver
 import status as _status
-import tasks as _tasks
 from planner import QUEUE_MAX
 
 DEG = kinematics.DEG
@@ -73,7 +71,7 @@ class App:
         self.estop = estop
         self.fs = fs
         self.clock_us = clock_us
-        self.tasks = _tasks.Tasks(fs=fs)
+        self.tasks = None                   # see task_store
         # settings
         c = params.get("control", {})
         self.payload_kg = float(params.get("payload_kg", 0.0))
@@ -110,17 +108,28 @@ class App:
         self.receiver = _receiver.Receiver(self)
         self.planner = _planner.Planner(self, params)
         self.executor = _executor.Executor(self)
-        problem = self.tasks.load()
-        if problem:
-            self.messages.append("tasks: " + problem)
         if cal_problem:
             self.messages.append("calibration: " + cal_problem)
-        self.q_cmd = pose.restore(self)
+        self.q_cmd = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)   # the saved pose: startup.restore_pose
         self.q_plan = self.q_cmd
 
     def params(self):
         """The sections of the parameters the running firmware reads (KEEP), as a new dict."""
         return json.loads(self._kept)
+
+    def task_store(self):
+        """The task list (tasks.Tasks), read from the flash on the first TASK command: a
+        session without one holds neither its code nor its poses (the boot has checked the
+        file: startup.py)."""
+        t = self.tasks
+        if t is None:
+            import tasks
+            t = tasks.Tasks(fs=self.fs)
+            problem = t.load()
+            if problem:
+                self.write("[MSG:tasks: %s]" % problem)
+            self.tasks = t
+        return t
 
     def statics(self):
         """The static torque model (statics.Statics), made on first use: a session without a
@@ -150,10 +159,6 @@ class App:
             self.receiver.feed(data)
         except Exception as e:
             self.fault(e)
-
-    def fast(self, dt):
-        """fast_us for dt seconds."""
-        self.fast_us(round(dt * 1000000.0) or 1)
 
     def fast_us(self, us):
         """The l2 axis position loop, us microseconds since the last (500 Hz by default),

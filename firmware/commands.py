@@ -16,15 +16,22 @@ DEG = kinematics.DEG
 PENDING = "pending"
 _HALF_TURN = 180.0 * kinematics.DEG - 1e-9
 
-# JOG axes: (kind, frame, index); kind "cart" indexes (dx, dy, dz, drx, dry, drz)
-_AXES = {
-    "X": ("cart", _jog.BASE, 0), "Y": ("cart", _jog.BASE, 1), "Z": ("cart", _jog.BASE, 2),
-    "RX": ("cart", _jog.BASE, 3), "RY": ("cart", _jog.BASE, 4), "RZ": ("cart", _jog.BASE, 5),
-    "TX": ("cart", _jog.TOOL, 0), "TY": ("cart", _jog.TOOL, 1), "TZ": ("cart", _jog.TOOL, 2),
-    "TRX": ("cart", _jog.TOOL, 3), "TRY": ("cart", _jog.TOOL, 4), "TRZ": ("cart", _jog.TOOL, 5),
-    "J1": ("joint", 0), "J2": ("joint", 1), "J3": ("joint", 2), "J4": ("joint", 3),
-    "J5": ("joint", 4), "J6": ("joint", 5),
-}
+# JOG axes: X Y Z RX RY RZ (base frame), TX .. TRZ (tool frame), J1 .. J6 (joints)
+_CART = ("X", "Y", "Z", "RX", "RY", "RZ")
+
+
+def axis_spec(word):
+    """The jog axis of an axis word: ("cart", frame, index) with index 0-5 into (dx, dy, dz,
+    drx, dry, drz), ("joint", i), or None for no axis. axis_spec("try") -> ("cart", TOOL, 4).
+    (Made per command: a table of the 18 took 0.8 KB of a board's heap.)"""
+    w = word.upper()
+    if len(w) == 2 and w[0] == "J" and "1" <= w[1] <= "6":
+        return ("joint", ord(w[1]) - 49)
+    frame = _jog.BASE
+    if len(w) > 1 and w[0] == "T":
+        frame = _jog.TOOL
+        w = w[1:]
+    return ("cart", frame, _CART.index(w)) if w in _CART else None
 
 
 def _pose(args):
@@ -78,7 +85,7 @@ def cmd_line(app, args):
 def _jog_spec(app, args, what):
     if len(args) != 2:
         raise proto.ProtocolError(proto.E_ARG_COUNT, "%s axis value (axis X Y Z RX RY RZ, TX..TRZ, J1..J6)" % what)
-    spec = _AXES.get(args[0].upper())
+    spec = axis_spec(args[0])
     if spec is None:
         raise proto.ProtocolError(proto.E_BAD_VALUE, "unknown jog axis %r (X Y Z RX RY RZ, TX TY TZ TRX TRY TRZ,"
                                   " J1..J6)" % args[0])

@@ -52,6 +52,8 @@ class Executor:
             return
         if m is None and app.queue:
             m = app.motion = app.queue.pop(0)
+            if isinstance(m, motion.LineMotion):
+                m.begin()              # a waiting line's record unpacked to play
             app.sing = ""              # what stopped the last jog no longer holds
             app.lim = ""
             if m.kind == "jog":
@@ -109,6 +111,8 @@ class Executor:
             left = m.leftover
             prev = m
             m = app.motion = app.queue.pop(0)
+            if isinstance(m, motion.LineMotion):
+                m.begin()
             if isinstance(m, motion.LineMotion) and isinstance(prev, motion.LineMotion) and m.a_sig:
                 # the path goes on at the speed it had: sigma is a fraction of each feed
                 s = prev.sigma * prev.feed / m.feed if m.feed > 0.0 else 0.0
@@ -124,7 +128,9 @@ class Executor:
     def _finish(self, app, m):
         # the motion m is over: say why a jog stopped early; Idle once the queue is empty
         app.motion = None
+        self._planned_head = None      # (it would hold the motion, its Line and all, while Idle)
         if m.kind == "jog":
+            app.jogger.forget()
             if app.gcode is not None and not app.queue:
                 app.gcode.sync(app.q_cmd)   # GRBL re-syncs the parser after a jog
             if m.status and not m.status.startswith("slowed"):

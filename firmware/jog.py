@@ -89,6 +89,11 @@ class Jog:
         self._p = p
         self._dq = None
 
+    def forget(self):
+        """Drop the commanded pose and the last step (a jog has ended; the next one starts
+        with sync): while Idle a board's heap does not hold them (~0.8 KB)."""
+        self._q = self._R = self._p = self._dq = self._inc = self._W = None
+
     def target(self):
         """The commanded tool pose (R, p) the jog is tracking (None before the first step)."""
         return self._R, self._p

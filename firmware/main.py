@@ -14,8 +14,9 @@ except ImportError:  # very old ports
     import uselect as select
 
 PARAMS = "shared_params.json"
-# needed at boot only: startup.py (builds the App), params.py (the checks)
-_BOOT_ONLY = ("startup", "params")
+# needed at boot only: startup.py (builds the App), params.py (the checks), the calibration
+# file's code and the task list's (imported again by CAL and TASK)
+_BOOT_ONLY = ("startup", "params", "calibration", "tasks")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms

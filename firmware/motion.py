@@ -5,12 +5,14 @@
 # end (q at the end, or None while unknown) and status ("" or why it stopped early, e.g.
 # "limit:q3"). Motions keep no list of points: a line solves its next point when the
 # previous one is reached (as trajectory.Line.points() does).
+from array import array
 from math import sqrt
 
 import jog as _jog
 from ramp import stop_speed
 
 _INF = float("inf")
+_FLOAT = "f" if 1.0 + 1e-9 == 1.0 else "d"     # the interpreter's own float: a record holds it exactly
 MM_PER_RAD = 50            # a pure reorientation at a feed of F mm/s turns at F / MM_PER_RAD rad/s
 DEADMAN_MS = 500           # a continuous jog brakes to a stop without a new JOGV within this time
 
@@ -63,9 +65,12 @@ class LineMotion:
     so a stop lands exactly at the end.
     """
 
-    # What a queued block has not changed yet stays here, on the class: an instance's
-    # attribute table grows as its attributes are set, and 16 blocks wait in the queue (11
-    # attributes of their own: 96 bytes a table on a board, 23 set: 192)
+    # A block waits in the queue (a board holds 16) as one record of floats, _w: qa (0-5), end
+    # (6-11), the direction (12-14; 0 0 0 for a pure turn), t_path, a_sig, t_seg (15-17), and
+    # the few attributes below it sets; begin() unpacks it when the block starts to play.
+    # What has not changed yet stays on the class: an instance's attribute table grows as
+    # its attributes are set (a board: 8 bytes a slot, a float 16, a 6-tuple 128; a record
+    # 96, of floats single or double as the interpreter's own)
     kind = "run"              # "jog" for a $J= jog: 0x85 and ! cancel it
     amount = 0.0
     stopping = False
@@ -75,7 +80,10 @@ class LineMotion:
     accel_scale = 1.0         # motion time runs at the feed override k: 1 / k^2 (executor)
     _k = 0                    # segments done
     _q0 = None                # the point before qa (the predictor's)
-    qb = None
+    qa = None                 # None: not begun
+    qb = None                 # kept from the start only for a line of several segments
+    end = None
+    direction = None
     u = 0.0
     t_seg = 0.0
     done = False
@@ -88,24 +96,56 @@ class LineMotion:
             raise ValueError("Invalid line: " + line.reason)
         self.line = line
         self.speeds = speeds
-        seg = line.segments
-        t_lin = line.length_mm / seg / feed_mm_s if feed_mm_s > 0 else _INF
-        t_ang = line.angle_rad / seg / feed_rad_s if feed_rad_s > 0 else _INF
-        self.t_path = max(t_lin if line.length_mm > 0 else 0.0, t_ang if line.angle_rad > 0 else 0.0)
         self.feed = feed_mm_s
+        seg = line.segments
         L = line.length_mm
-        self.direction = (line.d[0] / L, line.d[1] / L, line.d[2] / L) if L > 1e-9 else None
-        self.a_sig = accel / feed_mm_s if accel and feed_mm_s > 0 else 0.0
-        if not self.a_sig:
+        t_lin = L / seg / feed_mm_s if feed_mm_s > 0 else _INF
+        t_ang = line.angle_rad / seg / feed_rad_s if feed_rad_s > 0 else _INF
+        t_path = max(t_lin if L > 0 else 0.0, t_ang if line.angle_rad > 0 else 0.0)
+        d = line.d
+        u = (d[0] / L, d[1] / L, d[2] / L) if L > 1e-9 else (0.0, 0.0, 0.0)
+        a_sig = accel / feed_mm_s if accel and feed_mm_s > 0 else 0.0
+        if not a_sig:
             self.sigma = 1.0      # no speed profile: the full feed at once
-        self.qa = line.q_start    # the points the playing segment joins
-        self.end = line.q_end
-        self._advance()           # qb, t_seg
+        qa = line.q_start         # the points the first segment joins, solved as
+        qb = line.q_end           # Line.points() solves them; the last is the checked end
+        if seg > 1:
+            qb = self.qb = line._next(qa, None, 1)[0]
+        self._w = array(_FLOAT, qa + line.q_end + u + (t_path, a_sig, _t_seg(qa, qb, speeds, t_path)))
+
+    def begin(self):
+        """Unpack the waiting record: the block starts to play (the executor calls it when it
+        takes the block from the queue; next() does if nobody has). A one-segment line lets
+        its Line go now if it has not yet (release)."""
+        w = self._w
+        if w is None:
+            return
+        self._w = None
+        self.qa = (w[0], w[1], w[2], w[3], w[4], w[5])
+        self.end = (w[6], w[7], w[8], w[9], w[10], w[11])
+        if w[12] != 0.0 or w[13] != 0.0 or w[14] != 0.0:
+            self.direction = (w[12], w[13], w[14])
+        self.t_path = w[15]
+        self.a_sig = w[16]
+        self.t_seg = w[17]
+        if self.qb is None:
+            self.qb = self.end
+            self.line = None      # one segment: it plays from qa to end, the Line is done with
+
+    def heading(self):
+        """The unit direction of the path (x, y, z), None for a pure turn of the tool: begun
+        or waiting."""
+        w = self._w
+        if w is None:
+            return self.direction
+        if w[12] != 0.0 or w[13] != 0.0 or w[14] != 0.0:
+            return (w[12], w[13], w[14])
+        return None
 
     def release(self):
-        """While it waits in the queue (a board holds 16): a one-segment line lets its Line
-        go (it plays from qa to qb, both solved already, and asks the Line nothing more); a
-        longer one has its Line forget what it can make again (Line.release)."""
+        """While it waits in the queue: a one-segment line lets its Line go (it plays from qa
+        to end, both in its record, and asks the Line nothing more); a longer one has its
+        Line forget what it can make again (Line.release)."""
         line = self.line
         if line.segments == 1:
             self.line = None
@@ -120,21 +160,9 @@ class LineMotion:
             self.qb = None
             self.done = True
             return
-        # the last point is the checked end, which replaying its solve gives again: a queued
-        # one-segment line (a short G-code block) holds no second copy of it
-        self.qb = line.q_end if k == line.segments else line._next(self.qa, self._q0, k)[0]
-        t = self.t_path
-        qa = self.qa
-        qb = self.qb
-        sp = self.speeds
-        for i in range(6):
-            d = qb[i] - qa[i]
-            if d < 0:
-                d = -d
-            ti = d / sp[i]
-            if ti > t:
-                t = ti
-        self.t_seg = t if t > 0 else 1e-6
+        # the last point is the checked end, which replaying its solve gives again
+        self.qb = self.end if k == line.segments else line._next(self.qa, self._q0, k)[0]
+        self.t_seg = _t_seg(self.qa, self.qb, self.speeds, self.t_path)
 
     def stop(self, soft=False):
         """Jog cancel: end here (the commanded pose stays where the arm is)."""
@@ -145,6 +173,9 @@ class LineMotion:
         slowed, so braking starts early rather than late)."""
         line = self.line
         n = 1 if line is None else line.segments
+        w = self._w
+        if w is not None:
+            return w[17] + (n - 1) * w[15]
         return (1.0 - self.u) * self.t_seg + (n - self._k - 1) * self.t_path
 
     def _sigma(self, dt):
@@ -171,6 +202,8 @@ class LineMotion:
         if self.stopping:
             self.done = True
             return q
+        if self.qa is None:
+            self.begin()
         sig = self._sigma(dt)
         dt = dt * sig                      # nominal time this cycle
         while dt > 0.0 and not self.done:
@@ -195,6 +228,18 @@ class LineMotion:
                 qa[3] + u * (qb[3] - qa[3]), qa[4] + u * (qb[4] - qa[4]), qa[5] + u * (qb[5] - qa[5]))
 
 
+def _t_seg(qa, qb, speeds, t):
+    # the time (s) from qa to qb: t at the feed, longer if a joint would pass its speed
+    for i in range(6):
+        d = qb[i] - qa[i]
+        if d < 0:
+            d = -d
+        ti = d / speeds[i]
+        if ti > t:
+            t = ti
+    return t if t > 0 else 1e-6
+
+
 def junction(a, b, accel, deviation_mm):
     """The speed (mm/s) a path may keep through the corner from line a into line b (two
     LineMotions), GRBL's junction deviation: the largest speed whose centripetal acceleration
@@ -202,8 +247,8 @@ def junction(a, b, accel, deviation_mm):
     reversal, a pure turn of the tool or another kind of block: 0.
     junction of two lines at 90 deg, accel 200 mm/s^2, 0.01 mm -> 2.20 mm/s.
     """
-    u = a.direction
-    w = b.direction
+    u = a.heading()
+    w = b.heading()
     if u is None or w is None or a.kind != b.kind:
         return 0.0
     c = -(u[0] * w[0] + u[1] * w[1] + u[2] * w[2])    # cos of the angle between the legs

@@ -114,7 +114,8 @@ def cmd_cal(app, args):
     if sub == "SAVE":
         proto.parse_numbers(args[1:], 0)
         try:
-            _servo.save_calibration(app.servos, fs=app.fs)
+            import calibration
+            calibration.save_calibration(app.servos, fs=app.fs)
         except OSError as e:
             raise proto.ProtocolError(proto.E_FLASH, str(e))
         return
@@ -155,7 +156,7 @@ def cmd_pulse(app, args):
 def _task_store(app, name, q):
     # save a task (user units) on flash: a bad name or a full list is 59, a flash error 58
     try:
-        app.tasks.save(name, q)
+        app.task_store().save(name, q)
     except ValueError as e:
         raise proto.ProtocolError(proto.E_BAD_VALUE, str(e))
     except OSError as e:
@@ -163,15 +164,15 @@ def _task_store(app, name, q):
 
 
 def _task_q(app, name):
-    q = app.tasks.get(name)
+    q = app.task_store().get(name)
     if q is None:
         raise proto.ProtocolError(proto.E_NOT_FOUND, "no task %r" % name)
     return app.arm.to_internal(q)
 
 
 def _task_list(app, rest):
-    for n in app.tasks.names():
-        app.write("[TASK:%s:%s]" % (n, proto.fmt3(app.tasks.get(n))))
+    for n in app.task_store().names():
+        app.write("[TASK:%s:%s]" % (n, proto.fmt3(app.task_store().get(n))))
 
 
 def _task_set(app, rest):
@@ -188,7 +189,7 @@ def _task_save(app, rest):
 
 def _task_del(app, rest):
     try:
-        found = app.tasks.delete(rest[0])
+        found = app.task_store().delete(rest[0])
     except OSError as e:
         raise proto.ProtocolError(proto.E_FLASH, str(e))
     if not found:

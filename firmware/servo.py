@@ -23,8 +23,6 @@
 # direction flips once the command has come back b/16 from its furthest point (round-off
 # in a jog does not make the horn twitch), so the horn may be b/16 off meanwhile. At the
 # ends of the pulse range the lead is cut. raw_pulse() sends exactly what it is given.
-import sys
-
 from compat import const
 
 PERIOD_NS = const(20000000)    # 50 Hz frame
@@ -32,23 +30,6 @@ FREQ_HZ = const(50)
 _CAL_KEYS = ("angle_a_deg", "pulse_a_us", "angle_b_deg", "pulse_b_us", "zero_offset_deg",
              "min_pulse_us", "max_pulse_us")
 _EPS = 1e-6                    # deg: float round-off at a limit is not a violation
-
-
-def _params():
-    # params.py, for a calibration check: main.boot forgets it after boot (a board's RAM),
-    # so it is imported when needed and forgotten again unless it was loaded before
-    had = "params" in sys.modules
-    import params
-    if not had:
-        del sys.modules["params"]
-    return params
-
-
-def check_cal(cal, where="calibration"):
-    """Raise ValueError (a ParamsError) naming the key if cal is not a usable calibration."""
-    p = _params()
-    p.check(cal, p._SERVO_CAL, where)
-    p.check_servo_cal(cal, where)
 
 
 class Servo:
@@ -63,8 +44,6 @@ class Servo:
         self.name = name
         self.lo = float(lo)
         self.hi = float(hi)
-        self._lo_e = self.lo - _EPS   # the limits with the round-off allowance (check())
-        self._hi_e = self.hi + _EPS
         self.rate = 60.0 / speed_s_per_60deg * speed_scale   # deg/s the command may slew
         self.cal = None
         self.angle = 0.0          # deg, the firmware's estimate of the horn (valid if `known`)
@@ -93,7 +72,8 @@ class Servo:
     # ------------------------------------------------------------------ calibration
     def set_calibration(self, cal):
         """Install a new calibration (validated; ValueError leaves the old one in place)."""
-        check_cal(cal, "servo_calibration." + self.name)
+        import calibration       # the checks: loaded at boot and by CAL (docs/board.md)
+        calibration.check_cal(cal, "servo_calibration." + self.name)
         a = float(cal["angle_a_deg"])
         k = (float(cal["pulse_b_us"]) - float(cal["pulse_a_us"])) * 1000.0 / (float(cal["angle_b_deg"]) - a)
         c = float(cal["pulse_a_us"]) * 1000.0 + (float(cal["zero_offset_deg"]) - a) * k
@@ -115,10 +95,10 @@ class Servo:
         self._nmax = int(pmax)
         self._plo = t0            # joint angles at the ends of the pulse range
         self._phi = t1
-        self._plo_e = t0 - _EPS   # and with the round-off allowance, for check()
-        self._phi_e = t1 + _EPS
-        self._ok_lo = max(self._lo_e, self._plo_e)    # both at once: move()'s test
-        self._ok_hi = min(self._hi_e, self._phi_e)
+        # both ranges at once, with the round-off allowance: move()'s test (check() says
+        # which range a refused angle is outside; 36 attributes fit a board's table of 37)
+        self._ok_lo = max(self.lo, t0) - _EPS
+        self._ok_hi = min(self.hi, t1) + _EPS
         self.cal = dict((key, float(cal[key])) for key in _CAL_KEYS)
         self._last_ns = -1        # rewrite the output on the next update
         self._dir = 0             # the dead band lead starts again on the new scale
@@ -145,10 +125,10 @@ class Servo:
 
     def check(self, angle):
         """Raise ValueError unless the joint may be commanded to angle (deg)."""
-        if not self._lo_e <= angle <= self._hi_e:
+        if not self.lo - _EPS <= angle <= self.hi + _EPS:
             raise ValueError("%s: %.6g deg is outside the joint limits [%.6g, %.6g] deg"
                              % (self.name, angle, self.lo, self.hi))
-        if not self._plo_e <= angle <= self._phi_e:
+        if not self._plo - _EPS <= angle <= self._phi + _EPS:
             raise ValueError("%s: %.6g deg needs %.6g us, outside the calibrated pulse range [%.6g, %.6g] us"
                              % (self.name, angle, self.pulse_us(angle), self._pmin / 1000.0, self._pmax / 1000.0))
 
@@ -268,7 +248,8 @@ class Servo:
 
         The estimate follows the present calibration's reading of that pulse.
         """
-        lo, hi = _params()._PULSE_RANGE
+        import calibration
+        lo, hi = calibration.params()._PULSE_RANGE
         if not lo <= pulse_us <= hi:
             raise ValueError("%s: %.6g us is outside the safe pulse range [%g, %g] us"
                              % (self.name, pulse_us, lo, hi))
@@ -292,39 +273,3 @@ def from_params(pwm, p, name, cal=None):
     model = p["servo_models"][j["actuator"]]
     return Servo(pwm, name, cal or p["servo_calibration"][name], j["min"], j["max"],
                  model["speed_s_per_60deg"], deadband_us=model.get("deadband_us", 0.0))
-
-
-# ---------------------------------------------------------------------- calibration file
-CAL_FILE = "servo_cal.json"
-
-
-def _check_file(obj):
-    for n in obj:
-        check_cal(obj[n], CAL_FILE + "." + n)
-
-
-def load_calibration(p, path=CAL_FILE, fs=None):
-    """(cal, problem): params' servo_calibration overlaid with the saved file's entries.
-
-    A corrupt file is set aside (path + '.bad'), the defaults are used and problem says why.
-    """
-    import persist
-    cal = {}
-    for n in p["servo_calibration"]:
-        cal[n] = dict(p["servo_calibration"][n])
-    saved, problem = persist.load_json(path, _check_file, fs)
-    if saved:
-        for n in saved:
-            if n in cal:
-                cal[n] = saved[n]
-    return cal, problem
-
-
-def save_calibration(servos, path=CAL_FILE, fs=None):
-    """Save the calibration of every servo (a dict name -> Servo, or name -> cal) atomically."""
-    import persist
-    out = {}
-    for n in servos:
-        s = servos[n]
-        out[n] = s.cal if isinstance(s, Servo) else s
-    persist.save_json(path, out, fs)

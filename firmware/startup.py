@@ -21,9 +21,11 @@ def build(path, write, p, fs, now_ms, clock_us):
     import axis as _axis
     import servo as _servo
     import app as _app
+    import calibration
+    import tasks as _tasks
     gcode, why = import_gcode()
     b = _board.Board(p)
-    cal, problem = _servo.load_calibration(p, fs=fs)
+    cal, problem = calibration.load_calibration(p, fs=fs)
     servos = {}
     for j in p["joints"]:
         if j["type"] == "revolute":
@@ -32,6 +34,12 @@ def build(path, write, p, fs, now_ms, clock_us):
     ax = _axis.from_params(b.motor, b.encoder, b.endstop, p)
     a = _app.App(p, servos, ax, write, now_ms, estop=b.estop_pressed, fs=fs, cal_problem=problem,
                  clock_us=clock_us)
+    # the task file checked (a half-saved one recovered, a corrupt one set aside): the App
+    # loads the list itself on the first TASK command
+    problem = _tasks.Tasks(fs=fs).load()
+    if problem:
+        a.messages.insert(0, "tasks: " + problem)
+    a.q_cmd = a.q_plan = restore_pose(a)
     for w in b.warnings:
         a.messages.append(w)            # the banner's [MSG:...] lines
     if gcode is not None:
@@ -54,3 +62,50 @@ def import_gcode():
         if isinstance(e, ImportError) and str(e).lower() == "no module named 'gcode'":
             return None, ""
         return None, "%s: %s" % (type(e).__name__, e)
+
+
+def _check_pose(obj):
+    q = obj.get("q")
+    if not isinstance(q, list) or len(q) != 6:
+        raise ValueError("expected {\"q\": [6 numbers]}")
+    for v in q:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or v != v or not -1e6 < v < 1e6:
+            raise ValueError("not a joint value: %r" % (v,))
+
+
+def restore_pose(app):
+    """Enable the servos and the l2 axis at the saved pose (pose.json); return it (rad, mm).
+    A corrupt file, a pose outside the limits or an angle a servo's calibration cannot reach
+    goes to app.messages (the banner's [MSG:] lines), and q = 0 (or the nearest angle the
+    servo can take) is used instead."""
+    import persist
+    import pose
+    arm = app.arm
+    say = app.messages.append
+    obj, problem = persist.load_json(pose.POSE_FILE, _check_pose, app.fs)
+    q = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    if problem:
+        say("pose: " + problem)
+    elif obj is not None:
+        cand = arm.to_internal(obj["q"])
+        if arm.within_limits(cand, 1e-6):
+            q = cand
+        else:
+            say("pose: saved pose outside the limits, using q = 0")
+    qu = list(arm.to_user(q))
+    for i, s in app.joint_servos:
+        try:
+            s.enable(qu[i])
+        except ValueError as e:
+            lo, hi = s.range()
+            qu[i] = min(max(qu[i], lo), hi) if lo <= hi else qu[i]
+            say("pose: %s; %s starts at %.2f deg" % (e, arm.names[i], qu[i]))
+            try:
+                s.enable(qu[i])
+            except ValueError as e2:
+                say("pose: %s stays off: %s" % (arm.names[i], e2))
+    q = arm.to_internal(qu)
+    if app.axis is not None:
+        app.axis.set_position(q[1])
+        app.axis.enable()
+    return q

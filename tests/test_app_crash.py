@@ -221,7 +221,7 @@ def near(a, b, tol=0.02):
 
 def state_of(r):
     """(tasks, cal, pose) as the booted firmware has them."""
-    tasks = dict((n, list(r.app.tasks.get(n))) for n in r.app.tasks.names())
+    tasks = dict((n, list(r.app.task_store().get(n))) for n in r.app.task_store().names())
     cal = dict((n, dict(s.cal)) for n, s in r.app.servos.items())
     return tasks, cal, tuple(r.app.arm.to_user(r.app.q_cmd))
 
@@ -248,6 +248,8 @@ class Save:
             assert r.cmd(CAL_NEW) == ["ok"]
         elif self.kind == "pose":
             assert r.cmd("MOVEJ %g %g %g %g %g %g" % P_2) == ["ok"]
+        else:
+            r.app.task_store()     # the list read from flash (on a TASK command's first use): the cuts are the save's
 
     def trigger(self, r):
         """Run the save; returns normally (it finished) or raises PowerCut."""
@@ -372,7 +374,7 @@ def test_a_reset_at_every_step_of_a_save_loses_nothing(kind, fat, which):
                 assert r2.cmd("TASK SAVE zz") == ["ok"]
                 r3 = boot(name)
                 assert_clean_boot(r3)
-                assert r3.app.tasks.names() == sorted(set(st_[0]) | {"zz"})
+                assert r3.app.task_store().names() == sorted(set(st_[0]) | {"zz"})
                 # a second cut, during the recovery at the next boot, loses nothing either
                 if partial == 0.5:
                     reboot_cut_everywhere(name, after_cut, new if got == "new" else old)
@@ -479,7 +481,7 @@ def test_a_corrupt_file_is_reported_kept_aside_and_defaults_used(fname, content)
         assert not [s for s in out2 if s.startswith("[MSG:%s:" % WHO[fname])], out2
         assert fname + ".bad" in r2.fs.listdir()
         if fname == "tasks.json":
-            assert r2.app.tasks.names() == ["n"]
+            assert r2.app.task_store().names() == ["n"]
         # a second corrupt file replaces the first .bad
         files2 = read_files(name)
         files2[fname] = b"{second"

@@ -484,12 +484,11 @@ def test_strategy_numbers_are_what_they_say():
             proto.parse_number(t)
     for t in GOOD_NUMS:
         proto.parse_number(t)
-    assert all(t.upper() not in commands_axes() for t in BAD_AXES)
-
-
-def commands_axes():
     import commands
-    return commands._AXES
+    assert all(commands.axis_spec(t) is None for t in BAD_AXES + [t.lower() for t in BAD_AXES])
+    specs = [commands.axis_spec(t) for t in JOG_AXES]
+    assert len(set(specs)) == len(JOG_AXES) and specs == [commands.axis_spec(t.lower()) for t in JOG_AXES]
+    assert specs[4] == ("cart", 0, 4) and specs[10] == ("cart", 1, 4) and specs[13] == ("joint", 1)
 
 
 @FUZZ

@@ -5,6 +5,7 @@ import math
 
 import axis
 import board
+import calibration
 import machine
 import params as P
 import pytest
@@ -66,7 +67,7 @@ def test_mapping_is_the_two_point_line_and_the_range_is_exact(cal, f):
 def test_validation_agrees_with_the_servo(cal):
     # whatever params accepts, Servo accepts, and the other way round
     try:
-        servo.check_cal(cal)
+        calibration.check_cal(cal)
         ok = True
     except P.ParamsError:
         ok = False

@@ -84,30 +84,32 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 109 KB after boot as .mpy (measured "
-                                       "2026-12-16): the modules a boot loads ~94 KB, "
-                                       "main.boot()'s objects 14.6 KB")
+@pytest.mark.xfail(strict=True, reason="the firmware holds 96.4 KB after boot as .mpy (measured "
+                                       "2026-12-16, docs/performance.md): the modules a boot "
+                                       "loads ~85 KB, main.boot()'s objects ~11 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="111 KB while jogging as .mpy (measured 2026-12-16)")
+@pytest.mark.xfail(strict=True, reason="98.1 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="126 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.07 KB a block")
+@pytest.mark.xfail(strict=True, reason="100.6 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 0.16 KB a waiting block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
 
 def test_a_queued_gcode_block_holds_little(mpy):
-    """A queued G1 block holds what replays it (the checked line's plan, its first segment),
-    not the planned line's frame or points, and its last point is the line's end itself: 1.07 KB
-    measured 2026-12-16 (1.23 KB with a copy of the end, 2.1 KB before)."""
+    """A waiting G1 block is one record of floats (its two points, direction and times) and
+    a few attributes, not the planned line's frame or points, and the state a jog or a line
+    left behind is let go when it ends: 16 blocks add 4.2 KB to the booted heap, measured
+    2026-12-16 (a waiting block alone 0.16 KB; 0.34 KB as an object of attributes, 1.07 KB
+    each in all the session before)."""
     per_block = (mpy["queued16"] - mpy["boot"]) / 16
-    assert per_block <= 1200, per_block
+    assert per_block <= 400, per_block
 
 
 def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_path):
@@ -124,13 +126,15 @@ def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_pat
 
 
 def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
-    """What boot imports and forgets (params.py, the checks) or imports on first use (service.py,
-    statics, homing, coords, the closed-form IGM, the $ commands in settings.py) is not on the
-    heap after boot, nor while jogging or streaming."""
+    """What boot imports and forgets (params.py, startup.py, the calibration file's and the task
+    list's code) or imports on first use (service.py, statics, homing, coords, the closed-form
+    IGM, the $ commands in settings.py, the error texts, the singular jog's escape, the position
+    RIGM, the Jacobian) is not on the heap after boot, nor while jogging or streaming."""
     for state in ("boot", "jog", "queued16"):
         loaded = mpy["mods:" + state].split()
         assert "app" in loaded and "gcode" in loaded, (state, loaded)
-        for lazy in ("params", "service", "statics", "homing", "coords", "igm", "settings"):
+        for lazy in ("params", "startup", "calibration", "tasks", "service", "statics", "homing", "coords",
+                     "igm", "settings", "errors", "escape", "reach", "jacobian"):
             assert lazy not in loaded, (state, lazy, loaded)
 
 

@@ -318,7 +318,7 @@ def test_task_set_checks_and_moves_nothing():
     r = Rig("task_set")
     before = r.app.q_cmd
     assert r.cmd("TASK SET pick 10 5 -20 30 40 -50") == ["ok"]
-    assert r.app.tasks.get("pick") == (10.0, 5.0, -20.0, 30.0, 40.0, -50.0)
+    assert r.app.task_store().get("pick") == (10.0, 5.0, -20.0, 30.0, 40.0, -50.0)
     assert r.app.q_cmd == before and r.app.state == "Idle"
     assert r.cmd("TASK LIST")[0] == "[TASK:pick:10.000,5.000,-20.000,30.000,40.000,-50.000]"
     for line, code in (("TASK SET far 0 30 0 0 0 0", "error:204"),        # l2 beyond 22 mm
@@ -327,7 +327,7 @@ def test_task_set_checks_and_moves_nothing():
                        ("TASK SET bad/name 0 0 0 0 0 0", "error:209")):
         out = r.cmd(line)
         assert out[-1].startswith(code), (line, out)
-    assert r.app.tasks.names() == ["pick"] and r.app.q_cmd == before
+    assert r.app.task_store().names() == ["pick"] and r.app.q_cmd == before
     r.close()
 
 
@@ -342,7 +342,7 @@ def test_persistence_across_reset():
     r = None                                    # power off: one firmware in the heap at a time
     r2 = Rig("persist", keep=True, l2=3.0)      # power cycle: same flash, plant where it was
     close(r2.status()["Q"], [15, 3, -5, 10, 20, 30], 0.03, "restored pose")
-    assert r2.app.tasks.names() == ["p"]
+    assert r2.app.task_store().names() == ["p"]
     assert r2.app.servos["q3"].cal["pulse_a_us"] == 600.0
     r2.close()
 

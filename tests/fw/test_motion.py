@@ -156,8 +156,11 @@ class _Leg:
     """What junction() reads of a LineMotion."""
 
     def __init__(self, d, kind="run"):
-        self.direction = d
+        self.d = d
         self.kind = kind
+
+    def heading(self):
+        return self.d
 
 
 def test_junction_speeds():

@@ -3,6 +3,7 @@ import os
 import sys
 
 import board
+import calibration
 import machine
 import persist
 import plant
@@ -42,6 +43,18 @@ def test_two_point_fit_and_round_trip():
     close(s.pulse_us(0.0), 1000.0 + 45.0 * k, US, "0 on the -45/+60 line")
     close(s.pulse_us(60.0), 2200.0, US, "+60")
     close(s.range(), ((600.0 - 1000.0) / k - 45.0, (2400.0 - 1000.0) / k - 45.0), ANGLE, "reachable")
+
+
+def test_a_servo_keeps_its_attribute_table_small():
+    """Five servos live on a board's heap: a Servo's attributes, enabled and moved, fit a
+    table of 37 slots (38 would take 47: 80 bytes a servo)."""
+    s = make()
+    s.enable(0.0)
+    s.move(30.0)
+    for _ in range(5):
+        s.update(0.02)
+    s.set_calibration(cal(off=2.0))
+    assert len(s.__dict__) <= 37, sorted(s.__dict__)
 
 
 def test_reversed_direction():
@@ -381,7 +394,7 @@ class CrashFS(persist._OS):
 
 def test_atomic_save_survives_a_crash_at_every_step():
     p = params()
-    old, _ = servo.load_calibration(p)
+    old, _ = calibration.load_calibration(p)
     new = {}
     for n in old:
         new[n] = dict(old[n])
@@ -391,37 +404,37 @@ def test_atomic_save_survives_a_crash_at_every_step():
         at = 1
         while not finished:
             path = _fresh_dir()
-            servo.save_calibration(old, path)
+            calibration.save_calibration(old, path)
             fs = CrashFS(at, fat)
             try:
-                servo.save_calibration(new, path, fs)
+                calibration.save_calibration(new, path, fs)
                 finished = True
             except Crash:
                 pass
-            got, problem = servo.load_calibration(p, path)
+            got, problem = calibration.load_calibration(p, path)
             assert problem is None, (fat, at, problem)
             z = got["q3"]["zero_offset_deg"]
             assert z == 0.0 or z == 7.5, (fat, at, z)
             if finished:
                 assert z == 7.5
             # and the next save after the reboot works
-            servo.save_calibration(new, path)
-            assert servo.load_calibration(p, path)[0]["q3"]["zero_offset_deg"] == 7.5
+            calibration.save_calibration(new, path)
+            assert calibration.load_calibration(p, path)[0]["q3"]["zero_offset_deg"] == 7.5
             at += 1
         assert at > 5, at     # there really were steps to crash at
 
 
 def test_first_save_interrupted_leaves_defaults():
     p = params()
-    cal_, _ = servo.load_calibration(p)
+    cal_, _ = calibration.load_calibration(p)
     at = 1
     while True:
         path = _fresh_dir()
         try:
-            servo.save_calibration(cal_, path, CrashFS(at))
+            calibration.save_calibration(cal_, path, CrashFS(at))
             break
         except Crash:
-            got, problem = servo.load_calibration(p, path)
+            got, problem = calibration.load_calibration(p, path)
             assert problem is None and got["q1"] == p["servo_calibration"]["q1"], (at, problem)
         at += 1
 
@@ -435,7 +448,7 @@ def test_corrupt_calibration_file_is_set_aside_and_defaults_used():
         f = open(path, "w")
         f.write(junk)
         f.close()
-        got, problem = servo.load_calibration(p, path)
+        got, problem = calibration.load_calibration(p, path)
         assert problem is not None and "servo_cal.json" in problem and ".bad" in problem, problem
         assert got["q3"] == p["servo_calibration"]["q3"] and got["q1"] == p["servo_calibration"]["q1"]
         names = os.listdir(_DIR)
@@ -443,7 +456,7 @@ def test_corrupt_calibration_file_is_set_aside_and_defaults_used():
         f = open(path + ".bad")
         assert f.read() == junk          # kept for a look
         f.close()
-        got, problem = servo.load_calibration(p, path)
+        got, problem = calibration.load_calibration(p, path)
         assert problem is None           # reported once, then simply absent
 
 
@@ -451,8 +464,8 @@ def test_saved_calibration_overrides_the_params():
     p = params()
     path = _fresh_dir()
     c = cal(pa=550.0, pb=2450.0, lo=550.0, hi=2450.0, off=-4.0)
-    servo.save_calibration({"q5": c}, path)
-    got, problem = servo.load_calibration(p, path)
+    calibration.save_calibration({"q5": c}, path)
+    got, problem = calibration.load_calibration(p, path)
     assert problem is None and got["q5"] == c and got["q6"] == p["servo_calibration"]["q6"]
     machine.sim_reset("rp2")
     s = servo.from_params(board.servo_pwm(5), p, "q5", got["q5"])

@@ -238,7 +238,8 @@ def test_a_released_line_plays_the_same_points():
         line = trajectory.Line(a, q0, R1, target)
         m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
         if drop:
-            line.release()           # as the planner does to a line that waits
+            m.release()              # as the planner does to a line that waits
+        m.begin()
         pts = [m.qa]
         q = q0
         out = []
@@ -257,10 +258,10 @@ def test_a_released_line_plays_the_same_points():
 
 def test_a_queued_line_keeps_its_attribute_tables_small():
     """What a queued line block holds of its own (a board keeps 16): a Line's attributes fit
-    a table of 23 slots (24 would take 29), a LineMotion that has not played sets at most 12
-    (the rest are on the class until they change), the usual solve settings are one shared
-    tuple, an ok line's at_mm is its length itself, and a waiting one-segment block lets its
-    Line go (it plays from its two solved points all the same)."""
+    a table of 23 slots (24 would take 29), the usual solve settings are one shared tuple, an
+    ok line's at_mm is its length itself; a LineMotion waits as one record of floats and at
+    most 4 attributes (the rest are on the class until they change), a waiting one-segment
+    block lets its Line go, and begun, it plays from its record exactly what it would have."""
     import motion
     a = arm()
     q0 = a.to_internal((0, 0, 0, 0, 30, 0))
@@ -268,28 +269,39 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
     line = trajectory.Line(a, q0, R0, (p0[0] + 0.5, p0[1] - 0.3, p0[2]))
     assert line.ok, line.reason
     speeds, _ = trajectory.joint_limits(params())
-    m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
     assert len(line.__dict__) <= 23, sorted(line.__dict__)
     assert line._solve is trajectory._SOLVE
     assert line.at_mm is line.length_mm
     assert [q for _, q in line.points()] == [q0, line.q_end]
-    tau = m.tau_left()
-    m.release()                           # as the planner does to a block that waits
-    assert line.segments == 1 and m.line is None          # it plays from qa to qb, both solved
-    assert m.qa is q0 and m.qb is line.q_end and m.tau_left() == tau
-    assert len(m.__dict__) <= 12, sorted(m.__dict__)
-    assert (m.sigma, m.sigma_exit, m.u, m.done, m.stopping, m.kind) == (0.0, 0.0, 0.0, False, False, "run")
-    q = q0
-    for _ in range(100):                  # playing sets its own, and ends at the checked end
-        q = m.next(q, 0.02)
-        assert m.sigma > 0.0
-        if m.done:
-            break
-    assert m.done and q is line.q_end
+    played = []
+    d = line.d                            # (the line forgets it while it waits)
+    for wait in (False, True):
+        m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
+        tau = m.tau_left()
+        if wait:
+            m.release()                   # as the planner does to a block that waits
+            assert line.segments == 1 and m.line is None
+            assert len(m.__dict__) <= 4, sorted(m.__dict__)
+            assert m.tau_left() == tau and m.heading() == tuple(x / line.length_mm for x in d)
+            assert (m.sigma, m.sigma_exit, m.u, m.done, m.stopping, m.kind) == (0.0, 0.0, 0.0, False, False, "run")
+        m.begin()
+        assert m.qa == q0 and m.qb == line.q_end and m.end == line.q_end and m.tau_left() == tau
+        q = q0
+        out = []
+        for _ in range(100):              # playing sets its own, and ends at the checked end
+            q = m.next(q, 0.02)
+            out.append(q)
+            assert m.sigma > 0.0
+            if m.done:
+                break
+        assert m.done and q == line.q_end
+        played.append(out)
+    assert played[0] == played[1]
     longer = trajectory.Line(a, q0, R0, (p0[0] + 5.0, p0[1] - 0.3, p0[2]))
     m = motion.LineMotion(longer, 20.0, 0.4, speeds, accel=200.0)
     m.release()
     assert m.line is longer and longer.R0 is None and longer.segments > 1
+    assert len(m.__dict__) <= 5, sorted(m.__dict__)
 
 
 def test_a_line_s_last_point_is_its_checked_end():
@@ -308,4 +320,5 @@ def test_a_line_s_last_point_is_its_checked_end():
         again = line._next(pts[n - 1], pts[n - 2] if n >= 2 else None, n)[0]   # replayed
         assert again == line.q_end and pts[-1] is line.q_end
         m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
-        assert (m.qb is line.q_end) == (line.segments == 1)
+        m.begin()
+        assert (m.qb is m.end) == (line.segments == 1) and m.end == line.q_end
