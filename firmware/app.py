@@ -53,9 +53,15 @@ class App:
 
     def __init__(self, params, servos, axis, write, now_ms, estop=None, fs=None, cal_problem=None,
                  clock_us=None):
-        # KEEP, kept as its JSON text: 1.5 KB on a board's heap where the objects took 2.3
-        # (a float is a 16-byte object there, its text 4-8 bytes); params() parses it
-        self._kept = json.dumps({k: params[k] for k in KEEP if k in params})
+        # KEEP, kept as its JSON text (a float is a 16-byte object on a board, its text 4-8
+        # bytes), and of the joints and servo models only what statics reads, a joint's type
+        # and actuator and its stall torque: 0.7 KB where the whole sections took 1.4 as text
+        # and 2.3 as objects; params() parses it
+        kept = dict((k, params[k]) for k in KEEP if k in params)
+        models = params["servo_models"]
+        kept["joints"] = [{"type": j["type"], "actuator": j.get("actuator", "")} for j in params["joints"]]
+        kept["servo_models"] = dict((n, {"stall_torque_kgfcm": models[n]["stall_torque_kgfcm"]}) for n in models)
+        self._kept = json.dumps(kept)
         self.arm = arm = kinematics.Arm(params)
         self._statics = None                # see statics
         self.jogger = _jog.Jog(arm)
@@ -114,7 +120,8 @@ class App:
         self.q_plan = self.q_cmd
 
     def params(self):
-        """The sections of the parameters the running firmware reads (KEEP), as a new dict."""
+        """The sections of the parameters the running firmware reads (KEEP), as a new dict;
+        of "joints" and "servo_models" only what statics reads."""
         return json.loads(self._kept)
 
     def task_store(self):

@@ -13,17 +13,17 @@
 #
 # update() runs 500 times a second on a board without an FPU, where each float operation is a
 # heap allocation (~1000 cycles on an RP2040): it works in integers (small ints allocate
-# nothing), the gains and limits turned into fixed point once, at construction:
-#   position    encoder counts (p), and the setpoint and target in 2^-16 count (_FINE)
-#   speeds      the setpoint's in 2^-10 fine unit per us (_VEL), the measured one in
-#               counts * 2^-20 per us (_MEAS); time in whole us
+# nothing), the gains and limits turned into fixed point once, at construction (axis_config.py):
+#   position    encoder counts (p), and the setpoint and target in 2^-16 count (FINE)
+#   speeds      the setpoint's in 2^-10 fine unit per us (VEL), the measured one in
+#               counts * 2^-20 per us (MEAS); time in whole us
 #   effort      the signed H-bridge duty, 65535 = full supply (motor.drive_u16)
-#   x * gain    (x * G) >> s with G / 2^s the gain (_fixed): products stay below 2^30, a
+#   x * gain    (x * G) >> s with G / 2^s the gain (axis_config.py): products stay below 2^30, a
 #               small int on a 32-bit port, for errors up to ~1 mm and speeds up to vmax
 #   braking     ramp.stop_speed's ramp in integers, in update() (a call costs ~4000 cycles)
 # The mm and mm/s attributes are refreshed only when their integer changes; at rest an
 # update allocates nothing.
-from math import ceil, floor, sqrt
+from math import sqrt
 
 from compat import const
 
@@ -33,25 +33,14 @@ MOVE = "move"        # following a trapezoid to a target
 HOME = "home"        # homing
 FAULT = "fault"      # stopped by a fault; clear_fault() to go on
 
-_FINE = const(16)      # setpoint, target: counts * 2^16
-_VEL = const(10)       # setpoint speed: fine units * 2^-10 per us; a step is (v * us) >> _VEL
-_MEAS = const(20)      # measured speed: counts * 2^-20 per us (= setpoint speed >> 6)
-_ERR = const(8)        # position error for the loop: counts * 2^-8 (= fine >> 8)
-_ACC = const(12)       # acceleration: speed units per us * 2^12
-_INT = const(12)       # integrator: duty * 2^12
-_IDT = const(10)       # the integrator's input: (error * us) >> _IDT
-_DUTY = 65535.0        # duty of effort 1.0
-_SMALL = 1 << 30       # a 32-bit port's small ints: |x| < 2^30
-
-
-def _fixed(g, xmax):
-    """(G, s): the gain g as G / 2^s, as precise as an x up to xmax allows: |G| xmax < 2^30."""
-    if g == 0.0:
-        return 0, 0
-    s = 0
-    while s < 40 and abs(g) * (1 << (s + 1)) * xmax < _SMALL:
-        s += 1
-    return int(round(g * (1 << s))), s
+FINE = const(16)      # setpoint, target: counts * 2^16
+VEL = const(10)       # setpoint speed: fine units * 2^-10 per us; a step is (v * us) >> VEL
+MEAS = const(20)      # measured speed: counts * 2^-20 per us (= setpoint speed >> 6)
+ERR = const(8)        # position error for the loop: counts * 2^-8 (= fine >> 8)
+ACC = const(12)       # acceleration: speed units per us * 2^12
+INT = const(12)       # integrator: duty * 2^12
+IDT = const(10)       # the integrator's input: (error * us) >> IDT
+DUTY = 65535.0        # duty of effort 1.0
 
 
 def _steps(D):
@@ -64,56 +53,6 @@ def _steps(D):
     return m
 
 
-def _configure(ax, cfg):
-    """Axis's settings from cfg (shared_params.json "axis"), and the loop's gains and limits
-    in the fixed point update() works in (units in the module comment). Needs ax.lo, ax.hi."""
-    cpm = cfg["counts_per_motor_rev"] * cfg["gear_ratio"] / cfg["lead_mm_per_rev"]
-    ax.cpm = cpm
-    ax.vmax = float(cfg["max_speed_mm_s"])
-    ax.amax = float(cfg["max_accel_mm_s2"])
-    ax.umax = float(cfg["max_effort"])
-    ax.band = float(cfg["in_position_mm"])
-    ax.stall_s = cfg["stall_time_ms"] / 1000.0
-    ax.hdir = 1.0 if cfg["home_dir"] > 0 else -1.0
-    ax.hfast = float(cfg["home_speed_mm_s"])
-    ax.hslow = float(cfg["home_slow_mm_s"])
-    ax.hback = float(cfg["home_backoff_mm"])
-    ax.hpos = float(cfg["endstop_mm"])
-    ax.htime = float(cfg["home_timeout_s"])
-    ax._htime_us = int(ax.htime * 1000000.0 + 0.5)
-    ax.htravel = float(cfg["home_travel_mm"])
-    # the fixed-point forms
-    ax._fpm = cpm * (1 << _FINE)                    # fine units per mm
-    ax._vpm = cpm * (1 << (_FINE + _VEL)) / 1e6     # speed units per mm/s
-    ax._vm = int(ax.vmax * ax._vpm)                 # rounded down: never above vmax
-    ax._acc = int(ax.amax * ax._vpm / 1e6 * (1 << _ACC))
-    ax._jfast = int(ax.hfast * ax._vpm)
-    ax._jslow = int(ax.hslow * ax._vpm)
-    ax._um = int(ax.umax * _DUTY)
-    ax._u0 = int(float(cfg["deadband_effort"]) * _DUTY + 0.5)
-    ax._ilim = int(float(cfg["i_limit"]) * _DUTY * (1 << _INT))
-    ax._band = int(ax.band * cpm * (1 << _ERR))
-    ax._stall_u = int(float(cfg["stall_effort"]) * _DUTY + 0.5)
-    ax._stall_n = int(cfg["stall_counts"])
-    ax._stall_us = int(cfg["stall_time_ms"]) * 1000
-    emax = int(cpm * (1 << _ERR)) + 1               # errors up to 1 mm
-    vmeas = (ax._vm >> (_FINE + _VEL - _MEAS)) * 2 + 1    # measured speeds
-    e_mm = 1.0 / (cpm * (1 << _ERR))                # mm per error unit
-    m_mms = 1e6 / (cpm * (1 << _MEAS))              # mm/s per measured speed unit
-    ax._kp, ax._kp_s = _fixed(float(cfg["kp"]) * _DUTY * e_mm, emax)
-    kd = float(cfg["kd"]) * _DUTY * m_mms
-    ax._kd, ax._kd_s = _fixed(kd, vmeas)
-    # feed-forward and the setpoint's side of the D term share their input
-    ax._kw, ax._kw_s = _fixed(float(cfg["kff"]) * _DUTY * m_mms + kd, vmeas)
-    # integ += ki e dt: ((e * us) >> _IDT) duty * 2^_INT per unit
-    ax._ki, ax._ki_s = _fixed(float(cfg["ki"]) * _DUTY * (1 << _INT) * e_mm
-                              * (1 << _IDT) / 1e6, emax * 2000 >> _IDT)
-    # beyond these the carriage is where no command sent it: an overrun fault
-    # (in counts: p < ceil(x) is p < x for an integer p)
-    ax._plo = ceil((min(ax.lo, ax.hpos) - 1.0) * cpm)
-    ax._phi = floor((max(ax.hi, ax.hpos) + 1.0) * cpm)
-
-
 class _ByEffort:
     """drive_u16() and duty for a motor that has only drive(effort) and coast()."""
 
@@ -123,7 +62,7 @@ class _ByEffort:
 
     def drive_u16(self, d):
         self.duty = d
-        self.m.drive(d / _DUTY)
+        self.m.drive(d / DUTY)
 
     def coast(self):
         self.duty = 0
@@ -143,7 +82,8 @@ class Axis:
         self._count = encoder.count           # bound once: no lookup per update
         self.lo = float(lo)
         self.hi = float(hi)
-        _configure(self, cfg)
+        import axis_config        # the settings in fixed point: boot-only code (docs/board.md)
+        axis_config.configure(self, cfg)
         self.c0 = encoder.count()      # count at 0 mm (a guess until homed)
         self.homed = False
         self.state = OFF
@@ -158,7 +98,7 @@ class Axis:
         self._tg = 0                   # target, fine units
         self._v = 0                    # setpoint speed
         self._vel = 0                  # measured speed (filtered)
-        self._i = 0                    # integrator, duty * 2^_INT
+        self._i = 0                    # integrator, duty * 2^INT
         self._jog = 0                  # velocity mode speed (homing), 0 = position mode
         self._stall_t = 0              # us pushing hard without moving
         self._still = None             # the duty held while nothing changes (update())
@@ -249,7 +189,7 @@ class Axis:
         """Make the present count read `at` counts (the setpoint moves with the scale)."""
         self._read()
         c0 = self._c - at
-        self._sp -= (c0 - self.c0) << _FINE
+        self._sp -= (c0 - self.c0) << FINE
         self.c0 = c0
         self._read()
         self.setpoint = self._sp / self._fpm
@@ -261,7 +201,7 @@ class Axis:
         self._still = None
 
     def _hold_here(self):
-        self._sp = self._p << _FINE
+        self._sp = self._p << FINE
         self._tg = self._sp
         self.setpoint = self.position
         self.target = self.position
@@ -303,7 +243,7 @@ class Axis:
             self._p = p
             self.position = p / self.cpm
         vel = self._vel
-        x = ((dp << _MEAS) // us - vel) * 3             # filtered: 0.3 of the news, rounded
+        x = ((dp << MEAS) // us - vel) * 3             # filtered: 0.3 of the news, rounded
         vel += (x + 9) // 10 if x > 0 else x // 10      # away from 0 so that it gets there
         self._vel = vel
         st = self.state
@@ -324,7 +264,7 @@ class Axis:
             v0 = v
             jog = self._jog
             tg = self._tg
-            adt = (self._acc * us) >> _ACC or 1         # speed change allowed this step
+            adt = (self._acc * us) >> ACC or 1         # speed change allowed this step
             want = jog
             if not jog:
                 d = tg - sp
@@ -332,7 +272,7 @@ class Axis:
                     want = None
                 else:
                     ad = d if d > 0 else -d
-                    q = (adt * us + (1 << _VEL) - 1) >> _VEL    # what a step at adt covers
+                    q = (adt * us + (1 << VEL) - 1) >> VEL    # what a step at adt covers
                     if ad <= q and -adt <= v <= adt:
                         sp = tg                         # lands
                         v = 0
@@ -365,7 +305,7 @@ class Axis:
                                 m = _steps(D)
                                 t = m * (m + 1) >> 1
                             self._m = m
-                            vs = m * adt + ((ad - q * t) << _VEL) // ((m + 1) * us)
+                            vs = m * adt + ((ad - q * t) << VEL) // ((m + 1) * us)
                             if vs > vm:
                                 vs = vm
                         want = vs if d > 0 else -vs
@@ -377,9 +317,9 @@ class Axis:
                     dv = -adt
                 v += dv
                 if v >= 0:                              # steps rounded toward 0: never past
-                    sp += (v * us) >> _VEL
+                    sp += (v * us) >> VEL
                 else:
-                    sp -= (-v * us) >> _VEL
+                    sp -= (-v * us) >> VEL
                 if not jog and -adt <= v <= adt and (sp >= tg if v > 0 else sp <= tg):
                     sp = tg                             # the last step: land, never pass
             if sp != sp0:
@@ -395,11 +335,11 @@ class Axis:
         if (p < self._plo or p > self._phi) and self.homed and st != HOME:
             self._trip("l2 at %.3g mm, beyond the soft limits" % self.position)
             return
-        e = (sp - (p << _FINE)) >> (_FINE - _ERR)
+        e = (sp - (p << FINE)) >> (FINE - ERR)
         ae = e if e > 0 else -e
-        u = ((e * self._kp) >> self._kp_s) + (self._i >> _INT) - ((vel * self._kd) >> self._kd_s)
+        u = ((e * self._kp) >> self._kp_s) + (self._i >> INT) - ((vel * self._kd) >> self._kd_s)
         if v:
-            u += ((v >> (_FINE + _VEL - _MEAS)) * self._kw) >> self._kw_s    # kff + kd
+            u += ((v >> (FINE + VEL - MEAS)) * self._kw) >> self._kw_s    # kff + kd
         band = self._band
         u0 = self._u0
         if u0 and (v or ae > band):
@@ -418,7 +358,7 @@ class Axis:
         # integrate unless it would push further into saturation; hold still inside the band
         frozen = ae <= band and self.state == IDLE
         if not frozen and (not sat or (u > 0) != (e > 0)):
-            i = self._i + ((((e * us) >> _IDT) * self._ki) >> self._ki_s)
+            i = self._i + ((((e * us) >> IDT) * self._ki) >> self._ki_s)
             lim = self._ilim
             if i > lim:
                 i = lim
@@ -436,7 +376,7 @@ class Axis:
             self._stall_t += us
             if self._stall_t >= self._stall_us:
                 self._trip("stall: effort %.2g for %d ms and the encoder did not move"
-                           % (u / _DUTY, self._stall_us // 1000))
+                           % (u / DUTY, self._stall_us // 1000))
                 return
         m = self.motor
         if u != m.duty:             # (an unchanged duty is on the wire already)

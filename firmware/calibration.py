@@ -1,4 +1,4 @@
-# calibration.py - the servos' calibration file and checks: used at boot and by CAL, not held after boot.
+# calibration.py - the servos' calibration: its checks, its mapping onto a Servo, its file; used at boot and by CAL.
 #
 # servo_cal.json on the flash holds the calibrations the user saved (CAL SAVE), one
 # servo_calibration entry per joint; at boot they overlay shared_params.json's. main.boot
@@ -6,7 +6,11 @@
 # command import it again when a calibration changes.
 import sys
 
+from servo import EPS
+
 CAL_FILE = "servo_cal.json"
+CAL_KEYS = ("angle_a_deg", "pulse_a_us", "angle_b_deg", "pulse_b_us", "zero_offset_deg",
+            "min_pulse_us", "max_pulse_us")
 
 
 def params():
@@ -24,6 +28,42 @@ def check_cal(cal, where="calibration"):
     p = params()
     p.check(cal, p._SERVO_CAL, where)
     p.check_servo_cal(cal, where)
+
+
+def install(s, cal):
+    """Install a new calibration on the servo.Servo s (Servo.set_calibration): checked, the
+    mapping folded into the few numbers its hot path uses (servo.py's module comment);
+    ValueError leaves the old one in place."""
+    check_cal(cal, "servo_calibration." + s.name)
+    a = float(cal["angle_a_deg"])
+    k = (float(cal["pulse_b_us"]) - float(cal["pulse_a_us"])) * 1000.0 / (float(cal["angle_b_deg"]) - a)
+    c = float(cal["pulse_a_us"]) * 1000.0 + (float(cal["zero_offset_deg"]) - a) * k
+    pmin = float(cal["min_pulse_us"]) * 1000.0
+    pmax = float(cal["max_pulse_us"]) * 1000.0
+    t0 = (pmin - c) / k
+    t1 = (pmax - c) / k
+    if t0 > t1:
+        t0, t1 = t1, t0
+    if s.enabled and not (t0 - EPS <= s.target <= t1 + EPS):
+        raise ValueError("%s: the new calibration cannot reach the present target %.3g deg"
+                         % (s.name, s.target))
+    s._k = k
+    s._c = c
+    s._c5 = c + 0.5           # rounding folded in: the hot path is one multiply-add
+    s._pmin = pmin
+    s._pmax = pmax
+    s._nmin = int(pmin) if pmin == int(pmin) else int(pmin) + 1    # whole ns inside
+    s._nmax = int(pmax)
+    s._plo = t0               # joint angles at the ends of the pulse range
+    s._phi = t1
+    # both ranges at once, with the round-off allowance: move()'s test (check() says
+    # which range a refused angle is outside; 36 attributes fit a board's table of 37)
+    s._ok_lo = max(s.lo, t0) - EPS
+    s._ok_hi = min(s.hi, t1) + EPS
+    s.cal = dict((key, float(cal[key])) for key in CAL_KEYS)
+    s._last_ns = -1           # rewrite the output on the next update
+    s._dir = 0                # the dead band lead starts again on the new scale
+    s._peak = int(k * s.angle + c + 0.5)
 
 
 def _check_file(obj):

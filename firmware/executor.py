@@ -53,7 +53,7 @@ class Executor:
         if m is None and app.queue:
             m = app.motion = app.queue.pop(0)
             if isinstance(m, motion.LineMotion):
-                m.begin()              # a waiting line's record unpacked to play
+                m.begin(app.q_cmd)     # a waiting line's record unpacked, to play from here
             app.sing = ""              # what stopped the last jog no longer holds
             app.lim = ""
             if m.kind == "jog":
@@ -112,7 +112,7 @@ class Executor:
             prev = m
             m = app.motion = app.queue.pop(0)
             if isinstance(m, motion.LineMotion):
-                m.begin()
+                m.begin(app.q_cmd)
             if isinstance(m, motion.LineMotion) and isinstance(prev, motion.LineMotion) and m.a_sig:
                 # the path goes on at the speed it had: sigma is a fraction of each feed
                 s = prev.sigma * prev.feed / m.feed if m.feed > 0.0 else 0.0

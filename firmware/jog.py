@@ -68,8 +68,12 @@ class Jog:
         self._zone_mm = self._zone * (arm.L3 + arm.L4)
         self._zone_mm_n = -self._zone_mm
         self._inv_reach = 1.0 / (arm.L3 + arm.L4)
-        self._lo = tuple(arm.lo[i] + margin for i in range(6))
-        self._hi = tuple(arm.hi[i] - margin for i in range(6))
+        if margin:
+            self._lo = tuple(arm.lo[i] + margin for i in range(6))
+            self._hi = tuple(arm.hi[i] - margin for i in range(6))
+        else:                     # the arm's own tuples (12 floats: 0.25 KB on a board)
+            self._lo = arm.lo
+            self._hi = arm.hi
         self._q = None
         self._R = None
         self._p = None

@@ -65,9 +65,10 @@ class LineMotion:
     so a stop lands exactly at the end.
     """
 
-    # A block waits in the queue (a board holds 16) as one record of floats, _w: qa (0-5), end
-    # (6-11), the direction (12-14; 0 0 0 for a pure turn), t_path, a_sig, t_seg (15-17), and
-    # the few attributes below it sets; begin() unpacks it when the block starts to play.
+    # A block waits in the queue (a board holds 16) as one record of floats, _w: end (0-5),
+    # the direction (6-8; 0 0 0 for a pure turn), t_path, a_sig, t_seg (9-11), and the few
+    # attributes below it sets; begin(q) unpacks it when the block starts to play from q,
+    # where the block before it ended (its start, as planned).
     # What has not changed yet stays on the class: an instance's attribute table grows as
     # its attributes are set (a board: 8 bytes a slot, a float 16, a 6-tuple 128; a record
     # 96, of floats single or double as the interpreter's own)
@@ -111,23 +112,24 @@ class LineMotion:
         qb = line.q_end           # Line.points() solves them; the last is the checked end
         if seg > 1:
             qb = self.qb = line._next(qa, None, 1)[0]
-        self._w = array(_FLOAT, qa + line.q_end + u + (t_path, a_sig, _t_seg(qa, qb, speeds, t_path)))
+        self._w = array(_FLOAT, line.q_end + u + (t_path, a_sig, _t_seg(qa, qb, speeds, t_path)))
 
-    def begin(self):
-        """Unpack the waiting record: the block starts to play (the executor calls it when it
-        takes the block from the queue; next() does if nobody has). A one-segment line lets
-        its Line go now if it has not yet (release)."""
+    def begin(self, q):
+        """Unpack the waiting record: the block starts to play from q, the commanded joints
+        (rad, mm) where the block before it ended, which is the line's start (the executor
+        calls it when it takes the block from the queue; next(q, dt) does if nobody has). A
+        one-segment line lets its Line go now if it has not yet (release)."""
         w = self._w
         if w is None:
             return
         self._w = None
-        self.qa = (w[0], w[1], w[2], w[3], w[4], w[5])
-        self.end = (w[6], w[7], w[8], w[9], w[10], w[11])
-        if w[12] != 0.0 or w[13] != 0.0 or w[14] != 0.0:
-            self.direction = (w[12], w[13], w[14])
-        self.t_path = w[15]
-        self.a_sig = w[16]
-        self.t_seg = w[17]
+        self.qa = q
+        self.end = (w[0], w[1], w[2], w[3], w[4], w[5])
+        if w[6] != 0.0 or w[7] != 0.0 or w[8] != 0.0:
+            self.direction = (w[6], w[7], w[8])
+        self.t_path = w[9]
+        self.a_sig = w[10]
+        self.t_seg = w[11]
         if self.qb is None:
             self.qb = self.end
             self.line = None      # one segment: it plays from qa to end, the Line is done with
@@ -138,8 +140,8 @@ class LineMotion:
         w = self._w
         if w is None:
             return self.direction
-        if w[12] != 0.0 or w[13] != 0.0 or w[14] != 0.0:
-            return (w[12], w[13], w[14])
+        if w[6] != 0.0 or w[7] != 0.0 or w[8] != 0.0:
+            return (w[6], w[7], w[8])
         return None
 
     def release(self):
@@ -175,7 +177,7 @@ class LineMotion:
         n = 1 if line is None else line.segments
         w = self._w
         if w is not None:
-            return w[17] + (n - 1) * w[15]
+            return w[11] + (n - 1) * w[9]
         return (1.0 - self.u) * self.t_seg + (n - self._k - 1) * self.t_path
 
     def _sigma(self, dt):
@@ -203,7 +205,7 @@ class LineMotion:
             self.done = True
             return q
         if self.qa is None:
-            self.begin()
+            self.begin(q)
         sig = self._sigma(dt)
         dt = dt * sig                      # nominal time this cycle
         while dt > 0.0 and not self.done:

@@ -8,7 +8,6 @@ import commands
 import kinematics
 import protocol as proto
 import rotation
-import servo as _servo
 
 DEG = kinematics.DEG
 PENDING = commands.PENDING
@@ -105,16 +104,16 @@ def cmd_enable(app, args):
 
 # ---------------------------------------------------------------------- calibration
 def cmd_cal(app, args):
+    import calibration          # forgotten after boot; held from the first CAL on
     if not args:
         for name in sorted(app.servos):
             c = app.servos[name].cal
-            app.write("[CAL:%s:%s]" % (name, proto.fmt3([c[k] for k in _servo._CAL_KEYS])))
+            app.write("[CAL:%s:%s]" % (name, proto.fmt3([c[k] for k in calibration.CAL_KEYS])))
         return
     sub = args[0].upper()
     if sub == "SAVE":
         proto.parse_numbers(args[1:], 0)
         try:
-            import calibration
             calibration.save_calibration(app.servos, fs=app.fs)
         except OSError as e:
             raise proto.ProtocolError(proto.E_FLASH, str(e))

@@ -27,9 +27,7 @@ from compat import const
 
 PERIOD_NS = const(20000000)    # 50 Hz frame
 FREQ_HZ = const(50)
-_CAL_KEYS = ("angle_a_deg", "pulse_a_us", "angle_b_deg", "pulse_b_us", "zero_offset_deg",
-             "min_pulse_us", "max_pulse_us")
-_EPS = 1e-6                    # deg: float round-off at a limit is not a violation
+EPS = 1e-6                    # deg: float round-off at a limit is not a violation
 
 
 class Servo:
@@ -71,38 +69,10 @@ class Servo:
 
     # ------------------------------------------------------------------ calibration
     def set_calibration(self, cal):
-        """Install a new calibration (validated; ValueError leaves the old one in place)."""
-        import calibration       # the checks: loaded at boot and by CAL (docs/board.md)
-        calibration.check_cal(cal, "servo_calibration." + self.name)
-        a = float(cal["angle_a_deg"])
-        k = (float(cal["pulse_b_us"]) - float(cal["pulse_a_us"])) * 1000.0 / (float(cal["angle_b_deg"]) - a)
-        c = float(cal["pulse_a_us"]) * 1000.0 + (float(cal["zero_offset_deg"]) - a) * k
-        pmin = float(cal["min_pulse_us"]) * 1000.0
-        pmax = float(cal["max_pulse_us"]) * 1000.0
-        t0 = (pmin - c) / k
-        t1 = (pmax - c) / k
-        if t0 > t1:
-            t0, t1 = t1, t0
-        if self.enabled and not (t0 - _EPS <= self.target <= t1 + _EPS):
-            raise ValueError("%s: the new calibration cannot reach the present target %.3g deg"
-                             % (self.name, self.target))
-        self._k = k
-        self._c = c
-        self._c5 = c + 0.5        # rounding folded in: the hot path is one multiply-add
-        self._pmin = pmin
-        self._pmax = pmax
-        self._nmin = int(pmin) if pmin == int(pmin) else int(pmin) + 1   # whole ns inside
-        self._nmax = int(pmax)
-        self._plo = t0            # joint angles at the ends of the pulse range
-        self._phi = t1
-        # both ranges at once, with the round-off allowance: move()'s test (check() says
-        # which range a refused angle is outside; 36 attributes fit a board's table of 37)
-        self._ok_lo = max(self.lo, t0) - _EPS
-        self._ok_hi = min(self.hi, t1) + _EPS
-        self.cal = dict((key, float(cal[key])) for key in _CAL_KEYS)
-        self._last_ns = -1        # rewrite the output on the next update
-        self._dir = 0             # the dead band lead starts again on the new scale
-        self._peak = int(k * self.angle + c + 0.5)
+        """Install a new calibration (validated; ValueError leaves the old one in place):
+        calibration.install, whose module is loaded at boot and by CAL only."""
+        import calibration
+        calibration.install(self, cal)
 
     def pulse_us(self, angle):
         """The pulse (us) for a joint angle (deg) under this calibration, without range checks."""
@@ -125,10 +95,10 @@ class Servo:
 
     def check(self, angle):
         """Raise ValueError unless the joint may be commanded to angle (deg)."""
-        if not self.lo - _EPS <= angle <= self.hi + _EPS:
+        if not self.lo - EPS <= angle <= self.hi + EPS:
             raise ValueError("%s: %.6g deg is outside the joint limits [%.6g, %.6g] deg"
                              % (self.name, angle, self.lo, self.hi))
-        if not self._plo - _EPS <= angle <= self._phi + _EPS:
+        if not self._plo - EPS <= angle <= self._phi + EPS:
             raise ValueError("%s: %.6g deg needs %.6g us, outside the calibrated pulse range [%.6g, %.6g] us"
                              % (self.name, angle, self.pulse_us(angle), self._pmin / 1000.0, self._pmax / 1000.0))
 

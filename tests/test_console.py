@@ -274,12 +274,18 @@ def test_tui_at_the_repl_offers_ctrl_d_and_every_quit_key_quits(arm):
         assert not tui.running, repr(key)
 
 
-def test_batch_console_restarts_a_board_left_at_its_repl_by_mpremote():
+def test_batch_console_restarts_a_board_left_at_its_repl_by_mpremote(tmp_path):
     from host.vboard import VBoardProcess
     from conftest import tool
-    with VBoardProcess() as vb:
-        r = subprocess.run([tool("mpremote"), "connect", vb.port, "exec", "print(6 * 7)"],
-                           capture_output=True, text=True, timeout=60)
+    log = tmp_path / "vboard.log"
+    with open(log, "w") as err, VBoardProcess(stderr=err, verbose=2) as vb:
+        try:
+            r = subprocess.run([tool("mpremote"), "connect", vb.port, "exec", "print(6 * 7)"],
+                               capture_output=True, text=True, timeout=60)
+        except subprocess.TimeoutExpired as e:
+            # a fresh-clone run (load ~3 on 2 CPUs) once hung here: the bytes each side sent
+            raise AssertionError(f"{e}\n--- vboard -v -v log (last 6000 chars):\n"
+                                 f"{log.read_text()[-6000:]}") from e
         assert r.stdout.strip() == "42"             # the firmware is stopped now
         r = subprocess.run([sys.executable, "-m", "host", "console", "--port", vb.port],
                            input="?\n", cwd=ROOT, capture_output=True, text=True, timeout=90)

@@ -84,20 +84,18 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
         assert vq.SIM_SHARE - 2048 <= share <= vq.SIM_SHARE, (chip, share)
 
 
-@pytest.mark.xfail(strict=True, reason="the firmware holds 96.4 KB after boot as .mpy (measured "
-                                       "2026-12-16, docs/performance.md): the modules a boot "
-                                       "loads ~85 KB, main.boot()'s objects ~11 KB")
 def test_firmware_live_heap_after_boot_within_96k(mpy):
+    """93.9 KB measured 2026-12-16 (docs/performance.md)."""
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="98.1 KB while jogging as .mpy (measured 2026-12-16)")
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
+    """95.6 KB measured 2026-12-16."""
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="100.6 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 0.16 KB a waiting block")
+@pytest.mark.xfail(strict=True, reason="97.6 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 1.6 KB over; 0.13 KB a waiting block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
@@ -105,11 +103,11 @@ def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
 def test_a_queued_gcode_block_holds_little(mpy):
     """A waiting G1 block is one record of floats (its two points, direction and times) and
     a few attributes, not the planned line's frame or points, and the state a jog or a line
-    left behind is let go when it ends: 16 blocks add 4.2 KB to the booted heap, measured
-    2026-12-16 (a waiting block alone 0.16 KB; 0.34 KB as an object of attributes, 1.07 KB
+    left behind is let go when it ends: 16 blocks add 3.7 KB to the booted heap, measured
+    2026-12-16 (a waiting block alone 0.13 KB; 0.34 KB as an object of attributes, 1.07 KB
     each in all the session before)."""
     per_block = (mpy["queued16"] - mpy["boot"]) / 16
-    assert per_block <= 400, per_block
+    assert per_block <= 300, per_block
 
 
 def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_path):
@@ -126,15 +124,15 @@ def test_frozen_firmware_keeps_its_bytecode_out_of_the_heap(mpy, frozen, tmp_pat
 
 
 def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
-    """What boot imports and forgets (params.py, startup.py, the calibration file's and the task
-    list's code) or imports on first use (service.py, statics, homing, coords, the closed-form
+    """What boot imports and forgets (params.py, startup.py, the calibration's, the task list's
+    and the l2 axis's settings code) or imports on first use (service.py, statics, homing, coords, the closed-form
     IGM, the $ commands in settings.py, the error texts, the singular jog's escape, the position
     RIGM, the Jacobian) is not on the heap after boot, nor while jogging or streaming."""
     for state in ("boot", "jog", "queued16"):
         loaded = mpy["mods:" + state].split()
         assert "app" in loaded and "gcode" in loaded, (state, loaded)
-        for lazy in ("params", "startup", "calibration", "tasks", "service", "statics", "homing", "coords",
-                     "igm", "settings", "errors", "escape", "reach", "jacobian"):
+        for lazy in ("params", "startup", "calibration", "tasks", "axis_config", "service", "statics", "homing",
+                     "coords", "igm", "settings", "errors", "escape", "reach", "jacobian"):
             assert lazy not in loaded, (state, lazy, loaded)
 
 

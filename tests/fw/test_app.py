@@ -140,6 +140,21 @@ def test_torque_check_refuses_a_pose_with_a_heavy_payload():
     r.close()
 
 
+def test_the_kept_parameters_give_the_torques_the_whole_file_gives():
+    """The App keeps of the joints and servo models only what statics reads: its torque
+    model is the one made from the whole parameters, number for number."""
+    import statics
+    r = Rig("kept")
+    full = statics.Statics(r.app.arm, r.p)
+    kept = r.app.statics()
+    assert "min" not in r.app.params()["joints"][0]
+    for qu in ((0, 22, 0, 0, 0, 0), (30, 5, -40, 20, 60, -10), (-80, 15, 85, -90, 120, 45)):
+        q = r.app.arm.to_internal(qu)
+        assert kept.torques(q, 0.2) == full.torques(q, 0.2)
+        assert kept.margins(kept.torques(q, 0.2)) == full.margins(full.torques(q, 0.2))
+    r.close()
+
+
 def test_hold_stops_within_two_cycles_and_resume_goes_on():
     r = Rig("hold")
     r.cmd("MOVEJ 60 0 0 0 0 0")

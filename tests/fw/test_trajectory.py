@@ -239,7 +239,7 @@ def test_a_released_line_plays_the_same_points():
         m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
         if drop:
             m.release()              # as the planner does to a line that waits
-        m.begin()
+        m.begin(q0)
         pts = [m.qa]
         q = q0
         out = []
@@ -284,8 +284,8 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
             assert len(m.__dict__) <= 4, sorted(m.__dict__)
             assert m.tau_left() == tau and m.heading() == tuple(x / line.length_mm for x in d)
             assert (m.sigma, m.sigma_exit, m.u, m.done, m.stopping, m.kind) == (0.0, 0.0, 0.0, False, False, "run")
-        m.begin()
-        assert m.qa == q0 and m.qb == line.q_end and m.end == line.q_end and m.tau_left() == tau
+        m.begin(q0)
+        assert m.qa is q0 and m.qb == line.q_end and m.end == line.q_end and m.tau_left() == tau
         q = q0
         out = []
         for _ in range(100):              # playing sets its own, and ends at the checked end
@@ -320,5 +320,5 @@ def test_a_line_s_last_point_is_its_checked_end():
         again = line._next(pts[n - 1], pts[n - 2] if n >= 2 else None, n)[0]   # replayed
         assert again == line.q_end and pts[-1] is line.q_end
         m = motion.LineMotion(line, 20.0, 0.4, speeds, accel=200.0)
-        m.begin()
+        m.begin(line.q_start)
         assert (m.qb is m.end) == (line.segments == 1) and m.end == line.q_end
