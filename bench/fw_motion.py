@@ -4,6 +4,7 @@ import benchkit
 import jog
 import kinematics
 import params
+import reach
 import rigm
 import statics
 import trajectory
@@ -25,8 +26,8 @@ for _ in range(N):
     R, p = arm.fk(q)
     q0 = rigm.clip(arm, tuple(q[i] + (1.0 if i == 1 else 0.05) * (rnd() - 0.5) for i in range(6)))[0]
     rigm_cases.append((arm, q0, R, p))
-benchkit.measure("rigm_iter6", rigm.step, rigm_cases, target_us=30)
-benchkit.measure("rigm_iter3", lambda a, q, R, p: rigm.step(a, q, R, p, True), rigm_cases)
+benchkit.measure("rigm_iter6", reach.step, rigm_cases, target_us=30)
+benchkit.measure("rigm_iter3", lambda a, q, R, p: reach.step(a, q, R, p, True), rigm_cases)
 benchkit.measure("rigm_solve6", lambda a, q, R, p: rigm.solve(a, R, p, q), rigm_cases)
 
 # jog: one steady-state Cartesian step (same increment as the cycle before), with its

@@ -1,8 +1,11 @@
-# reach.py - the position-only RIGM step: the tool point to a target, its orientation free.
+# reach.py - the RIGM outside the firmware's own loops: the position-only step, one iteration at a time, a pose's error.
 #
-# rigm.solve / rigm.step with position_only=True take their step from here, imported on
-# first use: the host's position-only solves and a jog out of a singular pose need it, the
-# firmware's jogs and lines never do.
+# rigm.solve with position_only=True takes its step from here (newton3), and so does step();
+# step() and pose_error() are for the host and the tests (one iteration for a caller's own
+# loop, how far a solve landed). Imported on first use: the host's solves and a jog out of a
+# singular pose need it, the firmware's jogs and lines never do.
+from math import sqrt
+
 import rigm
 
 
@@ -91,3 +94,42 @@ def newton3(arm, q, R, p, aux, pt, at_limit=0, sing_eps=0.05, damp_scale=1.0):
         if not more:
             return dq, locked, damped
         locked |= more
+
+
+def step(arm, q, R, p, position_only=False, at_limit=0, max_step_rad=0.25, max_step_mm=5.0,
+         sing_eps=0.05, damp_scale=1.0):
+    """One RIGM iteration from q (inside the limits) toward (R, p): the bounded unit of
+    work rigm.solve() repeats, for a loop that spreads a solve over control cycles.
+
+    Returns (q_next, at_limit, position error mm, rotation error rad), the errors being
+    those at q (before the step); feed at_limit back in on the next call.
+    """
+    Rq, pq, aux = rigm.fk_axes(arm, q)
+    dx = p[0] - pq[0]
+    dy = p[1] - pq[1]
+    dz = p[2] - pq[2]
+    ep = sqrt(dx * dx + dy * dy + dz * dz)
+    if position_only:
+        er_n = 0.0
+        dq, lk, _ = newton3(arm, q, Rq, pq, aux, p, at_limit, sing_eps, damp_scale)
+    else:
+        er = rigm.rot_error(R, Rq)
+        er_n = sqrt(er[0] * er[0] + er[1] * er[1] + er[2] * er[2])
+        dq, lk, _ = rigm.newton6(arm, q, Rq, aux, er, R, p, at_limit, sing_eps, damp_scale)
+    qn, bits = rigm.apply_step(arm, q, dq, max_step_rad, max_step_mm)
+    return qn, bits | lk, ep, er_n
+
+
+def pose_error(arm, q, R, p):
+    """(position error mm, rotation error rad) of the tool at q from the pose (R, p);
+    R = None: position only (rotation error 0.0). pose_error(arm, q, *arm.fk(q)) -> (0, 0).
+    """
+    Rq, pq, _ = rigm.fk_axes(arm, q)
+    dx = p[0] - pq[0]
+    dy = p[1] - pq[1]
+    dz = p[2] - pq[2]
+    ep = sqrt(dx * dx + dy * dy + dz * dz)
+    if R is None:
+        return ep, 0.0
+    w = rigm.rot_error(R, Rq)
+    return ep, sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])

@@ -397,30 +397,6 @@ def solve(arm, R, p, q_init, position_only=False, tol_mm=1e-3, tol_rad=1e-5, max
     return q, status
 
 
-def step(arm, q, R, p, position_only=False, at_limit=0, max_step_rad=0.25, max_step_mm=5.0,
-         sing_eps=0.05, damp_scale=1.0):
-    """One RIGM iteration from q (inside the limits) toward (R, p): the bounded unit of
-    work solve() repeats, for a loop that spreads a solve over control cycles.
-
-    Returns (q_next, at_limit, position error mm, rotation error rad), the errors being
-    those at q (before the step); feed at_limit back in on the next call.
-    """
-    Rq, pq, aux = fk_axes(arm, q)
-    dx = p[0] - pq[0]
-    dy = p[1] - pq[1]
-    dz = p[2] - pq[2]
-    ep = sqrt(dx * dx + dy * dy + dz * dz)
-    if position_only:
-        er_n = 0.0
-        dq, lk, _ = _newton3()(arm, q, Rq, pq, aux, p, at_limit, sing_eps, damp_scale)
-    else:
-        er = rot_error(R, Rq)
-        er_n = sqrt(er[0] * er[0] + er[1] * er[1] + er[2] * er[2])
-        dq, lk, _ = newton6(arm, q, Rq, aux, er, R, p, at_limit, sing_eps, damp_scale)
-    qn, bits = apply_step(arm, q, dq, max_step_rad, max_step_mm)
-    return qn, bits | lk, ep, er_n
-
-
 def _nudge(arm, q, name, sing_eps):
     # move the joint that carries the singularity 2 sing_eps (rad; mm times L3 + L4 for
     # l2) off it, to the side with room (towards the middle of its range by preference)
@@ -453,21 +429,6 @@ def _why(arm, q, locked, damped):
     if damped:
         return SINGULAR + nearest_singularity(arm, q)[0]
     return NOT_CONVERGED
-
-
-def pose_error(arm, q, R, p):
-    """(position error mm, rotation error rad) of the tool at q from the pose (R, p);
-    R = None: position only (rotation error 0.0). pose_error(arm, q, *arm.fk(q)) -> (0, 0).
-    """
-    Rq, pq, _ = fk_axes(arm, q)
-    dx = p[0] - pq[0]
-    dy = p[1] - pq[1]
-    dz = p[2] - pq[2]
-    ep = sqrt(dx * dx + dy * dy + dz * dz)
-    if R is None:
-        return ep, 0.0
-    w = rot_error(R, Rq)
-    return ep, sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
 
 
 def limit_joint(status):

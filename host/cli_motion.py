@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 import kinematics
+import reach
 import rigm
 import rotation
 import statics
@@ -230,7 +231,7 @@ def cmd_rigm(args: argparse.Namespace) -> int:
     q, status = rigm.solve(arm, R, p, q0, position_only=args.position_only,
                            tol_mm=args.tol_mm, tol_rad=args.tol_deg * DEG,
                            max_iter=args.max_iter, stats=stats)
-    ep, er = rigm.pose_error(arm, q, R, p)
+    ep, er = reach.pose_error(arm, q, R, p)
     Rq, pq = arm.fk(q)
     out = {"q": _user(arm, q), "status": status, "converged": status == rigm.CONVERGED,
            "iterations": stats[0], "error_mm": float(f"{ep:.3g}"),

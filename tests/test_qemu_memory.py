@@ -85,17 +85,17 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
 
 
 def test_firmware_live_heap_after_boot_within_96k(mpy):
-    """93.9 KB measured 2026-12-16 (docs/performance.md)."""
+    """93.4 KB measured 2026-12-16 (docs/performance.md)."""
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
-    """95.6 KB measured 2026-12-16."""
+    """95.1 KB measured 2026-12-16."""
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="97.6 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.6 KB over; 0.13 KB a waiting block")
+@pytest.mark.xfail(strict=True, reason="97.1 KB with 16 G-code blocks queued as .mpy (measured "
+                                       "2026-12-16): 1.1 KB over; 0.13 KB a waiting block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 

@@ -2,6 +2,7 @@
 from math import cos, pi, sin, sqrt
 
 import kinematics
+import reach
 import rigm
 import rotation
 import tol
@@ -68,7 +69,7 @@ def test_converges_from_nearby_starts_6d():
         qs, status = rigm.solve(a, R, p, nearby(r, a, q))
         assert status == rigm.CONVERGED, (q, status)
         assert a.within_limits(qs, 0.0), qs
-        ep, er = rigm.pose_error(a, qs, R, p)
+        ep, er = reach.pose_error(a, qs, R, p)
         assert ep <= 1e-3 and er <= 1e-5, (ep, er)
 
 
@@ -81,7 +82,7 @@ def test_converges_position_only():
         qs, status = rigm.solve(a, None, p, nearby(r, a, q, 0.2, 5.0), position_only=True)
         assert status == rigm.CONVERGED, (q, status)
         assert a.within_limits(qs, 0.0), qs
-        ep, _ = rigm.pose_error(a, qs, None, p)
+        ep, _ = reach.pose_error(a, qs, None, p)
         assert ep <= 1e-3, ep
 
 
@@ -93,7 +94,7 @@ def test_newton_step_is_quadratic_at_a_regular_pose():
     errs = []
     at = 0
     for _ in range(3):
-        q0, at, ep, er = rigm.step(a, q0, R, p, damp_scale=0.0)
+        q0, at, ep, er = reach.step(a, q0, R, p, damp_scale=0.0)
         errs.append(ep + 64.0 * er)
     assert errs[1] < 0.05 * errs[0] and errs[2] < 0.05 * errs[1], errs
 
@@ -142,7 +143,7 @@ def test_stuck_on_the_wrist_singularity_without_escape():
     # allowed to nudge q5 off zero, it gets there
     qs, status = rigm.solve(a, R, p0, (0.0,) * 6)
     assert status == rigm.CONVERGED, status
-    ep, er = rigm.pose_error(a, qs, R, p0)
+    ep, er = reach.pose_error(a, qs, R, p0)
     assert ep <= 1e-3 and er <= 1e-5
 
 
@@ -155,7 +156,7 @@ def test_targets_next_to_a_singularity_still_converge():
         q0 = tuple(q[i] + (0.5 if i == 1 else 0.02) for i in range(6))
         qs, status = rigm.solve(a, R, p, q0)
         assert status == rigm.CONVERGED, (q, status)
-        ep, er = rigm.pose_error(a, qs, R, p)
+        ep, er = reach.pose_error(a, qs, R, p)
         assert ep <= 1e-3 and er <= 1e-5, (ep, er)
 
 

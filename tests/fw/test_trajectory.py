@@ -2,6 +2,7 @@
 # and joint moves (speeds respected, all joints arriving together).
 from math import pi, sqrt
 
+import reach
 import rigm
 import rotation
 import tol
@@ -29,7 +30,7 @@ def check_line(a, line, step_mm):
         assert a.within_limits(q, 0.0)
         R, p = a.fk(q)
         Rk, pk = line.pose(k)
-        ep, er = rigm.pose_error(a, q, Rk, pk)
+        ep, er = reach.pose_error(a, q, Rk, pk)
         assert ep <= 1e-3 and er <= 1e-5, (k, ep, er)
         dist, t = dist_to_segment(p, line.p0, line.p_end)
         assert dist <= 1e-3, (k, dist)
