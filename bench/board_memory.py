@@ -19,11 +19,12 @@ import gc
 import sys
 
 # every firmware module, each after those it imports
-ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "reach", "jacobian", "igm", "ramp",
-         "motion", "protocol", "errors", "params", "persist", "wcs", "servo", "calibration", "statics",
-         "commands", "service", "coords", "axis", "axis_config", "homing", "trajectory", "planner", "pose",
-         "escape", "executor", "receiver", "status", "tasks", "app", "board", "board_pio",
-         "board_irq", "board_pwmdir", "gcode", "settings", "startup", "main")
+ORDER = ("compat", "rotation", "rigm", "jog", "kinematics", "arm_setup", "reach", "jacobian",
+         "igm", "ramp", "motion", "protocol", "errors", "params", "persist", "wcs", "servo",
+         "calibration", "statics", "commands", "service", "coords", "axis", "axis_config",
+         "homing", "trajectory", "replay", "planner", "pose", "escape", "executor", "receiver",
+         "status", "tasks", "app", "board", "board_pins", "board_pio", "board_irq",
+         "board_pwmdir", "gcode", "settings", "startup", "main")
 
 
 def live():

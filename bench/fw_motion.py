@@ -7,6 +7,7 @@ import params
 import reach
 import rigm
 import statics
+import replay
 import trajectory
 
 P = params.load("shared_params.json")
@@ -63,14 +64,14 @@ benchkit.measure("line_100mm_plan", trajectory.Line, [(arm, q0, R0, pe)], inner=
                  nogc=not benchkit.BOARD)
 line = trajectory.Line(arm, q0, R0, pe)
 assert line.ok and line.n == 101, line.reason
-gen = [line.points()]
+gen = [replay.points(line)]
 
 
 def next_point():
     try:
         return next(gen[0])
     except StopIteration:
-        gen[0] = line.points()
+        gen[0] = replay.points(line)
         return next(gen[0])
 
 

@@ -11,7 +11,8 @@
 # else pin IRQs (QuadIRQ, with a warning: soft IRQs drop edges at speed). The drivers a
 # board may not need are modules of this layer of their own, imported by Board for the
 # hardware the parameters name: board_pio.py (QuadPIO), board_irq.py (QuadIRQ),
-# board_pwmdir.py (PwmDir); HBridge, QuadPCNT and Switch are here.
+# board_pwmdir.py (PwmDir); HBridge, QuadPCNT and Switch are here, and the wiring from the
+# pin map, which runs once, in board_pins.py (forgotten after boot).
 # Under CPython or the unix port, sim/ on the path supplies machine and rp2 (sim/machine.py).
 import machine
 
@@ -144,47 +145,13 @@ class Switch:
 
 # ---------------------------------------------------------------------------- the board
 class Board:
-    """All hardware of the arm on one board, from validated params. name: 'rp2' / 'esp32'."""
+    """All hardware of the arm on one board, from validated params. name: 'rp2' / 'esp32'.
+
+    servo_pwm: joint name -> PWM; motor, encoder, endstop, estop (or None); warnings."""
 
     def __init__(self, p, name=None):
-        name = name or detect()
-        boards = p.get("boards", {})
-        if name not in boards:
-            raise ValueError("boards.%s: no pin map for this board" % name)
-        b = boards[name]
-        ax = p["axis"]
-        self.name = name
-        self.warnings = []
-        self.servo_pwm = {}
-        for n in b["servo_pins"]:
-            self.servo_pwm[n] = servo_pwm(b["servo_pins"][n])
-        m = b["motor"]
-        hz = ax["motor_pwm_hz"]
-        if m["driver"] == "in_in":
-            self.motor = HBridge(m["in1"], m["in2"], hz, ax["motor_invert"])
-        else:
-            from board_pwmdir import PwmDir
-            self.motor = PwmDir(m["pwm"], m["dir"], hz, m.get("dir2"), ax["motor_invert"])
-        e = b["encoder"]
-        inv = ax["encoder_invert"]
-        if name == "rp2":
-            if rp2 is None:
-                raise ValueError("rp2 board without the rp2 module")
-            from board_pio import QuadPIO
-            self.encoder = QuadPIO(e.get("pio_sm", 4), e["a"], e["b"], inv)
-        elif getattr(machine, "Encoder", None) is not None:
-            self.encoder = QuadPCNT(e.get("unit", 0), e["a"], e["b"], inv)
-        else:
-            from board_irq import QuadIRQ
-            self.encoder = QuadIRQ(e["a"], e["b"], inv)
-            self.warnings.append("encoder: no machine.Encoder in this MicroPython; decoding in pin "
-                                 "IRQs, which drop counts at speed - use MicroPython >= 1.26")
-        s = b["endstop"]
-        self.endstop = Switch(s["pin"], s["active_low"], s.get("pull_up", True))
-        s = b.get("estop")
-        self.estop = Switch(s["pin"], s["active_low"], s.get("pull_up", True)) if s else None
-        for w in self.warnings:
-            print("warning:", w)
+        import board_pins         # the wiring from the pin map: boot-only code (board_pins.py)
+        board_pins.wire(self, p, name or detect())
 
     def estop_pressed(self):
         return self.estop is not None and self.estop.closed()

@@ -69,39 +69,8 @@ class Arm:
     """
 
     def __init__(self, params, limit_tol_rad=1e-5, limit_tol_mm=1e-4):
-        dh = params["dh"]
-        self.L1 = float(dh[0]["d_mm"])
-        self.L3 = float(dh[3]["d_mm"])
-        self.L4 = float(dh[5]["d_mm"])
-        self.d2 = float(dh[1]["d_mm"])     # 0 in the report: l2 is measured from frame 1
-        self.sigma = (0, 1, 0, 0, 0, 0)
-        joints = params["joints"]
-        self.names = tuple(j["name"] for j in joints)
-        lo = []
-        hi = []
-        for i in range(6):
-            if self.sigma[i]:                 # l2: mm as given
-                lo.append(float(joints[i]["min"]))
-                hi.append(float(joints[i]["max"]))
-                continue
-            # degrees to rad, rounded inward by an ulp or two: in single precision the
-            # float nearest 90 deg lies past it, on the far side of the elbow singularity
-            # (cos q3 = -4.4e-8), where the linearised motion of the wrist centre reverses
-            e = EPS
-            v = joints[i]["min"] * DEG
-            lo.append(v + (v if v > 0 else -v) * e)
-            v = joints[i]["max"] * DEG
-            hi.append(v - (v if v > 0 else -v) * e)
-        self.lo = tuple(lo)
-        self.hi = tuple(hi)
-        # ik accepts a branch up to this far past a limit (a solution computed exactly at a
-        # limit, or a float32 board's rounding) and returns it snapped onto the limit
-        tol = tuple(limit_tol_mm if self.sigma[i] else limit_tol_rad for i in range(6))
-        self._lo = tuple(lo[i] - tol[i] for i in range(6))
-        self._hi = tuple(hi[i] + tol[i] for i in range(6))
-        # the wrist centre is on z0 (IGM case 3) below this distance, mm: the float's
-        # resolution of it (thresholds), from the lengths summed into it
-        self._r_eps = SHOULDER_REL * (self.L3 + 2.0 * self.L4 + max(-lo[1], hi[1]))
+        import arm_setup          # the numbers from params: boot-only code (arm_setup.py)
+        arm_setup.setup(self, params, limit_tol_rad, limit_tol_mm, EPS, DEG, SHOULDER_REL)
 
     # ---------------------------------------------------------------- units
     def to_internal(self, q_user):

@@ -15,8 +15,9 @@ except ImportError:  # very old ports
 
 PARAMS = "shared_params.json"
 # needed at boot only: startup.py (builds the App), params.py (the checks), the calibration
-# file's code and the task list's (imported again by CAL and TASK), the l2 axis's settings
-_BOOT_ONLY = ("startup", "params", "calibration", "tasks", "axis_config")
+# file's code and the task list's (imported again by CAL and TASK), what the Arm, the Board
+# and the l2 axis are made from
+_BOOT_ONLY = ("startup", "params", "calibration", "tasks", "arm_setup", "board_pins", "axis_config")
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms

@@ -4,7 +4,7 @@
 # seconds of motion time (the app scales dt for SPEED, holds and overrides), done (bool),
 # end (q at the end, or None while unknown) and status ("" or why it stopped early, e.g.
 # "limit:q3"). Motions keep no list of points: a line solves its next point when the
-# previous one is reached (as trajectory.Line.points() does).
+# previous one is reached (as replay.points() does for the host).
 from array import array
 from math import sqrt
 
@@ -109,7 +109,7 @@ class LineMotion:
         if not a_sig:
             self.sigma = 1.0      # no speed profile: the full feed at once
         qa = line.q_start         # the points the first segment joins, solved as
-        qb = line.q_end           # Line.points() solves them; the last is the checked end
+        qb = line.q_end           # replay.points() solves them; the last is the checked end
         if seg > 1:
             qb = self.qb = line._next(qa, None, 1)[0]
         self._w = array(_FLOAT, line.q_end + u + (t_path, a_sig, _t_seg(qa, qb, speeds, t_path)))
@@ -155,7 +155,7 @@ class LineMotion:
             line.release()
 
     def _advance(self):
-        # the next point, solved as Line.points() solves it, and the time to it
+        # the next point, solved as replay.points() solves it, and the time to it
         k = self._k + 1
         line = self.line
         if line is None or k >= line.n:   # (None: a released one-segment line, at its end)

@@ -6,9 +6,10 @@
 # by rigm.solve from the previous one. The whole line is solved once when the Line is made;
 # anything wrong (unreachable, a joint limit, a singularity, a branch jump) makes the line
 # refused with where it happens (mm from the start) and nothing is kept but the verdict and
-# how many RIGM iterations each point took (a byte a point). points() then solves the same
-# points again, one per call, for the control loop: the same arithmetic gives the same q,
-# without the last pose check of each solve, and no list of points is stored on the board.
+# how many RIGM iterations each point took (a byte a point). The control loop (motion.py)
+# then solves the same points again, one a segment, as replay.points() does for the host: the
+# same arithmetic gives the same q, without the last pose check of each solve, and no list
+# of points is stored on the board.
 #
 # JointMove: q_start -> q_end in joint space with one time law s(t) shared by all joints
 # (so they arrive together), trapezoidal or quintic, the duration set by the slowest joint
@@ -61,7 +62,7 @@ class Line:
     >>> line = Line(arm, q0, R0, (p0[0] + 20.0, p0[1], p0[2]))   # 20 mm along x0
     >>> line.ok, line.n
     (True, 21)
-    >>> for k, q in line.points(): servo_out(q)      # one call per control cycle
+    >>> for k, q in replay.points(line): servo_out(q)    # one call per control cycle
     """
 
     def __init__(self, arm, q_start, R_end, p_end, step_mm=1.0, step_rad=DEG, points=0,
@@ -160,7 +161,7 @@ class Line:
     def _next(self, q_prev, q_prev2, k, st=None):
         # solve point k from the previous point, the guess extrapolated from the two before;
         # st: the check's scratch list (rigm's iteration count), which records how (_how[k]);
-        # None: solve it as the check did, for points()
+        # None: solve it as the check did, for replay.points()
         arm = self.arm
         R, p = self.pose(k)
         if q_prev2 is None:
@@ -286,23 +287,6 @@ class Line:
                                                     self.angle_rad / DEG)
         return "line refused: " + where + ": the line " + what
 
-    def points(self):
-        """Generator of (k, q) for k = 0 .. n - 1, each q solved when asked for (one RIGM
-        per call; the last is q_end, which that solve gives again): what the check solved,
-        so it holds only for an ok line."""
-        if not self.ok:
-            raise ValueError("Invalid line: " + self.reason)
-        q = self.q_start
-        prev2 = None
-        yield 0, q
-        n = self.segments
-        for k in range(1, n):
-            qn, status = self._next(q, prev2, k)
-            prev2 = q
-            q = qn
-            yield k, q
-        yield n, self.q_end      # the checked end: replaying its solve gives it exactly
-
 
 # ---------------------------------------------------------------------- joint moves
 def joint_limits(params):
@@ -351,7 +335,7 @@ class JointMove:
 
     >>> mv = JointMove(arm, *joint_limits(params), q0, q1)
     >>> mv.duration                                  # s
-    >>> for q in mv.samples(0.02): servo_out(q)      # 50 Hz
+    >>> for q in replay.samples(mv, 0.02): servo_out(q)  # 50 Hz
     """
 
     def __init__(self, arm, speeds, accels, q_start, q_end, profile=TRAPEZOID,
@@ -419,17 +403,3 @@ class JointMove:
             return self.q_end
         return (a[0] + s * d[0], a[1] + s * d[1], a[2] + s * d[2],
                 a[3] + s * d[3], a[4] + s * d[4], a[5] + s * d[5])
-
-    def samples(self, dt):
-        """Generator of q at t = dt, 2 dt, ... (one per control cycle of dt s), the last
-        one exactly q_end."""
-        if not dt > 0.0:
-            raise ValueError("Invalid dt: must be > 0")
-        k = 1
-        while True:
-            t = k * dt
-            if t >= self.duration:
-                yield self.q_end
-                return
-            yield self.at(t)
-            k += 1

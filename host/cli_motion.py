@@ -12,6 +12,7 @@ import reach
 import rigm
 import rotation
 import statics
+import replay
 import trajectory
 from host.cliutil import (UsageError, bounded, emit, finite, joint_value, load_params, output_path,
                           positive, positive_int, r, rpy_pose)
@@ -189,7 +190,7 @@ def cmd_line(args: argparse.Namespace) -> int:
         return 1
     qs = []
     ps = []
-    for _, q in line.points():
+    for _, q in replay.points(line):
         qs.append(_user(arm, q))
         ps.append([r(v) for v in arm.fk(q)[1]])
     if args.json:

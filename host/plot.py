@@ -326,6 +326,7 @@ def plan_line(arm, q_start, pose_end, step_mm: float = 1.0, deg: bool = False, *
     Returns (line, qs, ps): qs the joint values (internal units) and ps the planned tool
     positions (mm) of every point, both None when line.ok is False (line.reason says why).
     """
+    import replay
     import trajectory
     x, y, z, roll, pitch, yaw = (float(v) for v in pose_end)
     R = rotation.rpy_to_R(roll * DEG, pitch * DEG, yaw * DEG)
@@ -333,7 +334,7 @@ def plan_line(arm, q_start, pose_end, step_mm: float = 1.0, deg: bool = False, *
     line = trajectory.Line(arm, q0, R, (x, y, z), step_mm=step_mm, **kw)
     if not line.ok:
         return line, None, None
-    qs = [q for _, q in line.points()]
+    qs = [q for _, q in replay.points(line)]
     ps = [line.pose(k)[1] for k in range(line.n)]
     return line, qs, ps
 

@@ -10,6 +10,7 @@ import params as fw_params
 import pytest
 import rigm
 import statics
+import replay
 import trajectory
 from conftest import ROOT
 from hypothesis import HealthCheck, assume, example, given, settings
@@ -71,7 +72,7 @@ def check_points(line: trajectory.Line) -> np.ndarray:
     L = float(np.linalg.norm(d))
     n = line.n - 1
     qs = []
-    for k, q in line.points():
+    for k, q in replay.points(line):
         T = ref.fkine(P, q)
         p = T[:3, 3]
         s = k / n

@@ -85,18 +85,17 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
 
 
 def test_firmware_live_heap_after_boot_within_96k(mpy):
-    """93.4 KB measured 2026-12-16 (docs/performance.md)."""
+    """92.0 KB measured 2026-12-16 (docs/performance.md)."""
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
-    """95.1 KB measured 2026-12-16."""
+    """93.6 KB measured 2026-12-16."""
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
-@pytest.mark.xfail(strict=True, reason="97.1 KB with 16 G-code blocks queued as .mpy (measured "
-                                       "2026-12-16): 1.1 KB over; 0.13 KB a waiting block")
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
+    """95.7 KB measured 2026-12-16, 0.13 KB a waiting block: the tightest of the three."""
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
 
@@ -131,8 +130,9 @@ def test_the_boot_leaves_the_seldom_used_modules_unloaded(mpy):
     for state in ("boot", "jog", "queued16"):
         loaded = mpy["mods:" + state].split()
         assert "app" in loaded and "gcode" in loaded, (state, loaded)
-        for lazy in ("params", "startup", "calibration", "tasks", "axis_config", "service", "statics", "homing",
-                     "coords", "igm", "settings", "errors", "escape", "reach", "jacobian"):
+        for lazy in ("params", "startup", "calibration", "tasks", "arm_setup", "board_pins", "axis_config",
+                     "service", "statics", "homing", "coords", "igm", "settings", "errors", "escape", "reach",
+                     "jacobian", "replay"):
             assert lazy not in loaded, (state, lazy, loaded)
 
 
@@ -171,7 +171,7 @@ def _soak_ok(res: dict[str, str], cycles: int) -> None:
 
 def test_soak_of_mixed_commands_without_memory_error():
     """On the board's heap (192 KB + the simulated arm's share), the firmware as .mpy files
-    (20 000 cycles measured 2026-12-16: no MemoryError, at most 159 KB live with the sim)."""
+    (20 000 cycles measured 2026-12-16: no MemoryError, at most 135 KB live with the sim)."""
     _soak_ok(soak(vq.ELF, SOAK_CYCLES), SOAK_CYCLES)
 
 

@@ -6,6 +6,7 @@ import reach
 import rigm
 import rotation
 import tol
+import replay
 import trajectory
 from fwtest import arm, close, params
 
@@ -26,7 +27,7 @@ def check_line(a, line, step_mm):
     prev_t = -1.0
     count = 0
     prev_p = None
-    for k, q in line.points():
+    for k, q in replay.points(line):
         assert a.within_limits(q, 0.0)
         R, p = a.fk(q)
         Rk, pk = line.pose(k)
@@ -67,7 +68,7 @@ def test_orientation_is_slerped():
     assert line.ok, line.reason
     w = rigm.rot_error(R1, R0)
     n = line.n - 1
-    for k, q in line.points():
+    for k, q in replay.points(line):
         R, p = a.fk(q)
         s = k / n
         want = rotation.mul(rotation.exp((s * w[0], s * w[1], s * w[2])), R0)
@@ -101,7 +102,7 @@ def test_refused_at_a_limit_with_the_distance():
     assert line.q_end is None
     raised = False
     try:
-        for _ in line.points():
+        for _ in replay.points(line):
             pass
     except ValueError:
         raised = True
@@ -155,7 +156,7 @@ def test_joint_move_respects_speeds_and_arrives_together():
         # a sample is q0 + s d with s from the time law (8 roundings); two samples' difference
         # over dt, against the speed limit itself rounded (docs/float32.md, "Lines and moves")
         slack = [2.0 * tol.n_u(10, abs(q0[i]) + abs(q1[i] - q0[i])) / dt for i in range(6)]
-        for q in mv.samples(dt):
+        for q in replay.samples(mv, dt):
             for i in range(6):
                 v = abs(q[i] - prev[i]) / dt
                 assert v <= speeds[i] * (1 + tol.n_u(4)) + slack[i], (profile, i, v)
@@ -184,7 +185,7 @@ def test_joint_move_l2_acceleration_and_limits():
     mv = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (0.0, 30.0, 0.0, 0.0, 0.0, 0.0))
     assert mv.status == "limit:l2"
     mv = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (0.0,) * 6)
-    assert mv.duration == 0.0 and list(mv.samples(0.02)) == [(0.0,) * 6]
+    assert mv.duration == 0.0 and list(replay.samples(mv, 0.02)) == [(0.0,) * 6]
     half = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (1.0, 0, 0, 0, 0, 0),
                                 speed_scale=0.5)
     full = trajectory.JointMove(a, speeds, accels, (0.0,) * 6, (1.0, 0, 0, 0, 0, 0))
@@ -219,7 +220,7 @@ def test_a_line_from_outside_the_limits_says_so_in_plain_words():
 def test_a_released_line_plays_the_same_points():
     """A line waiting in the queue forgets its start frame (Line.release); played, it solves
     exactly the points the kept line does, and a LineMotion steps through those same points
-    (as Line.points() gives them) cycle by cycle."""
+    (as replay.points gives them) cycle by cycle."""
     import motion
     a = arm()
     q0 = a.to_internal((10, 5, -20, 15, 40, -25))
@@ -231,8 +232,8 @@ def test_a_released_line_plays_the_same_points():
     released = trajectory.Line(a, q0, R1, target)
     released.release()
     assert released.R0 is None and released.p0 is None
-    want = [q for _, q in kept.points()]
-    assert [q for _, q in released.points()] == want
+    want = [q for _, q in replay.points(kept)]
+    assert [q for _, q in replay.points(released)] == want
     speeds, _ = trajectory.joint_limits(params())
     seen = []
     for drop in (False, True):
@@ -273,7 +274,7 @@ def test_a_queued_line_keeps_its_attribute_tables_small():
     assert len(line.__dict__) <= 23, sorted(line.__dict__)
     assert line._solve is trajectory._SOLVE
     assert line.at_mm is line.length_mm
-    assert [q for _, q in line.points()] == [q0, line.q_end]
+    assert [q for _, q in replay.points(line)] == [q0, line.q_end]
     played = []
     d = line.d                            # (the line forgets it while it waits)
     for wait in (False, True):
@@ -316,7 +317,7 @@ def test_a_line_s_last_point_is_its_checked_end():
     for dx, n_min in ((0.6, 2), (6.0, 6)):
         line = trajectory.Line(a, q0, R0, (p0[0] + dx, p0[1] - 0.3, p0[2]))
         assert line.ok and line.n >= n_min, (line.reason, line.n)
-        pts = [q for _, q in line.points()]
+        pts = [q for _, q in replay.points(line)]
         n = line.segments
         again = line._next(pts[n - 1], pts[n - 2] if n >= 2 else None, n)[0]   # replayed
         assert again == line.q_end and pts[-1] is line.q_end
