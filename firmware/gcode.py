@@ -13,7 +13,6 @@ import kinematics
 import motion
 import protocol as proto
 import rotation
-import planner
 import wcs as _wcs
 
 DEG = kinematics.DEG

@@ -105,7 +105,6 @@ class Statics:
         # frame 5: x5 = c5 x4 + s5 z4 ... (y4 = -z3): x5 = c5 x4 - s5 z3, y5 = z4, z5 = s5 x4 + c5 z3
         x5x = c5 * x4x - s5 * z3x
         x5y = c5 * x4y - s5 * z3y
-        x5z = c5 * x4z - s5 * z3z
         z5x = s5 * x4x + c5 * z3x
         z5y = s5 * x4y + c5 * z3y
         z5z = s5 * x4z + c5 * z3z
