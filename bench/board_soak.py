@@ -8,10 +8,18 @@
 # answered), status queries, feed overrides, bad lines. Prints 'SOAK <key> <value>' lines:
 # cycles, most live heap (gc.mem_alloc after gc.collect, every 250 cycles), lines answered
 # ok / error, internal errors and MemoryErrors seen (both must stay 0), the final state.
+# After each of those collections micropython.mem_info(), whose "max free sz" is the largest
+# free block (in 16-byte blocks): what a file open or an import can still get in one piece.
 import gc
 
 import boardrig
 import protocol
+
+try:
+    from micropython import mem_info
+except ImportError:  # CPython
+    def mem_info():
+        pass
 
 INTERNAL = "error:%d" % protocol.E_INTERNAL    # an exception in a command (the arm holds)
 
@@ -111,6 +119,7 @@ def soak(cycles=20000, chip="esp32", seed=7):
             rig.cycle()
             if k % 250 == 0:
                 most = max(most, boardrig.live())
+                mem_info()
             if stream == 0 and waiting and rig.oks + rig.errors > answered:
                 waiting = False
     except MemoryError as e:

@@ -132,3 +132,5 @@ if benchkit.MICROPYTHON:
     gc.collect()
     benchkit.report("heap_live", [0.0], [gc.mem_alloc()])
     benchkit.report("heap_free", [0.0], [gc.mem_free()])
+    import main
+    benchkit.report("heap_collect_every", [0.0], [main.collect_every(gc.mem_free())])

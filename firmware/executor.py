@@ -113,10 +113,10 @@ class Executor:
             m = app.motion = app.queue.pop(0)
             if isinstance(m, motion.LineMotion):
                 m.begin(app.q_cmd)
-            if isinstance(m, motion.LineMotion) and isinstance(prev, motion.LineMotion) and m.a_sig:
-                # the path goes on at the speed it had: sigma is a fraction of each feed
-                s = prev.sigma * prev.feed / m.feed if m.feed > 0.0 else 0.0
-                m.sigma = s if s < 1.0 else 1.0
+                if isinstance(prev, motion.LineMotion) and m.a_sig:
+                    # the path goes on at the speed it had: sigma is a fraction of each feed
+                    s = prev.sigma * prev.feed / m.feed if m.feed > 0.0 else 0.0
+                    m.sigma = s if s < 1.0 else 1.0
             self.plan_exit(m)
             if left > 0.0:
                 q = m.next(app.q_cmd, left)

@@ -4,6 +4,7 @@
 # pseudo-terminal of the virtual board). Ctrl-C raises KeyboardInterrupt, which nothing
 # here catches, so mpremote always reaches the REPL. Bad parameters: the error is printed,
 # the outputs stay off and main.py returns to the REPL.
+import gc
 import sys
 
 import time
@@ -18,6 +19,14 @@ PARAMS = "shared_params.json"
 # file's code and the task list's (imported again by CAL and TASK), what the Arm, the Board
 # and the l2 axis are made from
 _BOOT_ONLY = ("startup", "params", "calibration", "tasks", "arm_setup", "board_pins", "axis_config")
+# The collector does not move objects, so whatever is alive at a collection stays where it was
+# made. Collected only when the heap is full, the survivors lie all over it and the largest
+# free block falls to 1-4 KB with 70 KB free: a file open (littlefs: 1148 B in one piece) then
+# fails. So the heap collects early: during the boot once BOOT_SHARE of it was allocated
+# (a fraction), then once all but RESERVE bytes of what the boot left free were: a block of
+# about RESERVE stays free above the survivors (docs/performance.md, "Fragmentation").
+BOOT_SHARE = 4
+RESERVE = 32 * 1024
 
 if hasattr(time, "ticks_ms"):
     ticks_ms = time.ticks_ms
@@ -55,6 +64,10 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
     now_ms: the millisecond clock; clock_us: (ticks_us, ticks_diff), which bounds line
     planning per cycle (None: the board's). The test rig passes its simulated ones."""
     had = [n for n in _BOOT_ONLY if n in sys.modules]
+    heap = hasattr(gc, "threshold")       # (not on CPython)
+    if heap:
+        gc.collect()
+        gc.threshold((gc.mem_free() + gc.mem_alloc()) // BOOT_SHARE)
     try:
         import startup
         return startup.build(path, write, p, fs, now_ms, clock_us or (ticks_us, ticks_diff))
@@ -63,6 +76,15 @@ def boot(path=PARAMS, write=_write, p=None, fs=None, now_ms=ticks_ms, clock_us=N
         for n in _BOOT_ONLY:
             if n not in had and n in sys.modules:
                 del sys.modules[n]
+        if heap:
+            gc.collect()
+            gc.threshold(collect_every(gc.mem_free()))
+
+
+def collect_every(free):
+    """The bytes allocated between two collections once booted (gc.threshold), for `free`
+    bytes left free by the boot: all but RESERVE, at least half. 200000 -> 167232."""
+    return max(free - RESERVE, free // 2)
 
 
 def run(a, b, rate_hz=50, axis_rate_hz=500, watchdog_ms=0):

@@ -170,8 +170,9 @@ def _task_q(app, name):
 
 
 def _task_list(app, rest):
-    for n in app.task_store().names():
-        app.write("[TASK:%s:%s]" % (n, proto.fmt3(app.task_store().get(n))))
+    t = app.task_store()
+    for n in t.names():
+        app.write("[TASK:%s:%s]" % (n, proto.fmt3(t.get(n))))
 
 
 def _task_set(app, rest):

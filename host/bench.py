@@ -167,13 +167,15 @@ def board_figures(rows: list[dict], params: Path = ROOT / "shared_params.json",
                 load[state] = round((cases[case]["us_at_125mhz"] * rate + axis * axis_rate) / 1e6, 4)
                 if cases[case]["bytes"] is not None:
                     per_s[state] = cases[case]["bytes"] * rate + axis_bytes * axis_rate
-    # the collector: a full collection each time the free heap has been allocated
+    # the collector: a full collection each time main.boot's gc.threshold has been allocated
+    # (all of the free heap when the bench did not say)
     gc_load = {}
     free = (cases.pop("heap_free", {}) or {}).get("bytes")
     live = (cases.pop("heap_live", {}) or {}).get("bytes")
-    if free and "gc_collect" in cases:
+    every = (cases.pop("heap_collect_every", {}) or {}).get("bytes") or free
+    if every and "gc_collect" in cases:
         for state, b in per_s.items():
-            gc_load[state] = round(b / free * cases["gc_collect"]["us_at_125mhz"] / 1e6, 4)
+            gc_load[state] = round(b / every * cases["gc_collect"]["us_at_125mhz"] / 1e6, 4)
     worst = {}
     if periods:
         gc_us = cases.get("gc_collect", {}).get("us_at_125mhz", 0.0)
@@ -185,7 +187,8 @@ def board_figures(rows: list[dict], params: Path = ROOT / "shared_params.json",
             "heap": vq.DEFAULT_HEAP, "rates_hz": {"control": rate, "axis": axis_rate},
             "cases": cases, "load_at_125M_instructions_per_s": load, "load_target": LOAD_TARGET,
             "periods": periods or {}, "worst_period_with_gc": worst,
-            "heap_live_bytes": live, "heap_free_bytes": free, "gc_load": gc_load,
+            "heap_live_bytes": live, "heap_free_bytes": free, "collect_every_bytes": every,
+            "gc_load": gc_load,
             "pico_cycles_per_instruction": PICO_CPI,
             "pico_load_estimate": {k: round((v + gc_load.get(k, 0.0)) * PICO_CPI, 4)
                                    for k, v in load.items()}}
@@ -221,8 +224,10 @@ def board_table(fig: dict) -> str:
                  f"~{100 * fig['pico_load_estimate'][state]:.0f} %"]
         lines.append("| " + " | ".join(str(x) for x in cells) + " |")
     if fig.get("heap_free_bytes"):
+        every = fig.get("collect_every_bytes") or fig["heap_free_bytes"]
         lines.append(f"- Heap while it ran: {fig['heap_live_bytes']:,} bytes live, "
-                     f"{fig['heap_free_bytes']:,} free (one collection per that many bytes allocated).")
+                     f"{fig['heap_free_bytes']:,} free; one collection per {every:,} bytes "
+                     "allocated (main.boot's gc.threshold).")
     return "\n".join(lines)
 
 

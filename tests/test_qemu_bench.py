@@ -99,6 +99,20 @@ def test_period_lines_parse_and_make_the_load():
     assert "no (1.08x)" in table and "| 199 % |" in table
 
 
+def test_collections_come_as_often_as_main_boot_sets():
+    """With main.boot's gc.threshold (bench/fw_app.py's heap_collect_every) a collection
+    comes each time that much is allocated, not each time the free heap is."""
+    periods = bench.parse_periods(PERIODS)
+    rows = [{"name": "gc_collect", "us": 8000.0, "alloc": -1},
+            {"name": "heap_free", "us": 0.0, "alloc": 138000},
+            {"name": "heap_collect_every", "us": 0.0, "alloc": 106000},
+            {"name": "heap_live", "us": 0.0, "alloc": 60000}]
+    fig = bench.board_figures(rows, periods=periods)
+    assert "heap_collect_every" not in fig["cases"] and fig["collect_every_bytes"] == 106000
+    assert fig["gc_load"]["jogging"] == pytest.approx(5528 * 50 / 106000 * 0.008, abs=1e-4)
+    assert "one collection per 106,000 bytes" in bench.board_table(fig)
+
+
 DOC = """# Performance
 <!-- bench:begin -->
 Measured 2026-01-01 on a PC; medians.

@@ -18,6 +18,8 @@ from conftest import ROOT
 from host import vboard_qemu as vq
 
 LIMIT = 96 * 1024
+BLOCK = 16                    # bytes in a block of the heap (4 words of a 32-bit board)
+LEAST_BLOCK = 8 * 1024        # the soak's smallest "largest free block" may not go below this
 FULL = os.environ.get("ROBOTWORKS_TEST_BOARD") == "all"
 SOAK_CYCLES = 20000 if FULL else 2000     # make test-board: the issue's 20 000
 
@@ -154,11 +156,13 @@ def test_the_breakdown_adds_up_to_the_boot():
     assert abs(parts - (m["boot"] - m["plant"])) <= 1024, (parts, m["boot"] - m["plant"])
 
 
-def soak(elf, cycles: int) -> dict[str, str]:
-    """bench/board_soak.py on the board's heap; its SOAK figures."""
+def soak(elf, cycles: int) -> dict:
+    """bench/board_soak.py on the board's heap; its SOAK figures and "blocks", the largest
+    free block (bytes) after each of its collections."""
     out = vq.run_script(f"import board_soak\nboard_soak.soak({cycles}, 'esp32')", elf=elf, timeout=3600)
     res = dict(re.findall(r"SOAK (\w+) (.*)", out))
     assert "cycles" in res, out[-2000:]
+    res["blocks"] = [int(n) * BLOCK for n in re.findall(r"max free sz: (\d+)", out)]
     return res
 
 
@@ -167,6 +171,11 @@ def _soak_ok(res: dict[str, str], cycles: int) -> None:
     assert res["internal"] == "0", res
     assert int(res["cycles"]) == cycles and int(res["ok"]) > cycles // 40, res
     assert int(res["most_live"]) < int(res["heap"]), res
+    # the heap stays in large pieces (main.RESERVE): a file open needs 1148 B in one, the
+    # largest qstr pool an import may add 4.5 KB; collected only when full, the largest free
+    # block fell to 1.1 KB (measured 2026-12-17, 5000 cycles, seeds 3 and 7)
+    assert len(res["blocks"]) == cycles // 250, res
+    assert min(res["blocks"]) >= LEAST_BLOCK, res
 
 
 def test_soak_of_mixed_commands_without_memory_error():

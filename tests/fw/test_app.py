@@ -16,6 +16,24 @@ def test_boot_banner_and_status_shape():
     r.close()
 
 
+def test_the_boot_leaves_the_heap_collecting_early():
+    """main.boot sets gc.threshold to collect_every(the free heap after it): all but RESERVE,
+    at least half, so the survivors of a collection lie low and a large block stays free."""
+    assert main.collect_every(200000) == 200000 - main.RESERVE
+    assert main.collect_every(40000) == 20000
+    import gc
+    if not hasattr(gc, "threshold"):      # CPython: nothing to set
+        return
+    gc.threshold(-1)
+    r = Rig("heap")
+    every = gc.threshold()
+    gc.collect()
+    heap = gc.mem_free() + gc.mem_alloc()
+    assert 0 < every < heap, (every, heap)
+    assert every >= main.RESERVE // 2 and every >= (gc.mem_free() - main.RESERVE) // 2, every
+    r.close()
+
+
 def test_movej_moves_and_answers_ok_at_once():
     r = Rig("movej")
     assert r.cmd("MOVEJ 20 5 -10 15 30 -20") == ["ok"]
