@@ -87,17 +87,17 @@ def test_the_simulated_arm_takes_the_share_added_to_the_heap():
 
 
 def test_firmware_live_heap_after_boot_within_96k(mpy):
-    """92.0 KB measured 2026-12-16 (docs/performance.md)."""
+    """92.1 KB measured 2026-12-17 (docs/performance.md)."""
     assert own(mpy)["boot"] <= LIMIT, own(mpy)
 
 
 def test_firmware_live_heap_while_jogging_within_96k(mpy):
-    """93.6 KB measured 2026-12-16."""
+    """93.8 KB measured 2026-12-17."""
     assert own(mpy)["jog"] <= LIMIT, own(mpy)
 
 
 def test_firmware_live_heap_with_16_blocks_queued_within_96k(mpy):
-    """95.7 KB measured 2026-12-16, 0.13 KB a waiting block: the tightest of the three."""
+    """95.8 KB measured 2026-12-17, 0.13 KB a waiting block: the tightest of the three."""
     assert own(mpy)["queued16"] <= LIMIT, own(mpy)
 
 
